@@ -1,0 +1,227 @@
+//! Broad phase: a cell grid over the domain and a Verlet neighbour list with a skin.
+//!
+//! The list holds every pair of collision spheres (of different particles) closer than the
+//! sum of their radii plus the skin. It is rebuilt only when some sphere has moved more than
+//! half the skin since the last build, so between rebuilds no contact can be missed. Pairs are
+//! stored sorted by (i, j), which the contact history relies on.
+
+use rayon::prelude::*;
+
+use crate::math::Vec3;
+use crate::particles::Spheres;
+
+/// The simulation box with its periodic axes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PeriodicBox {
+    /// Lower corner, m.
+    pub min: Vec3,
+    /// Upper corner, m.
+    pub max: Vec3,
+    /// Edge lengths, m.
+    pub len: Vec3,
+    /// Periodic axes.
+    pub periodic: [bool; 3],
+}
+
+impl PeriodicBox {
+    /// A box from its corners.
+    pub fn new(min: Vec3, max: Vec3, periodic: [bool; 3]) -> PeriodicBox {
+        PeriodicBox {
+            min,
+            max,
+            len: max - min,
+            periodic,
+        }
+    }
+
+    /// The minimum image of a separation vector.
+    #[inline]
+    pub fn min_image(&self, mut d: Vec3) -> Vec3 {
+        for ax in 0..3 {
+            if self.periodic[ax] {
+                let l = self.len.get(ax);
+                let v = d.get(ax);
+                d.set(ax, v - l * (v / l).round());
+            }
+        }
+        d
+    }
+
+    /// A position wrapped into the box along the periodic axes.
+    #[inline]
+    pub fn wrap(&self, mut x: Vec3) -> Vec3 {
+        for ax in 0..3 {
+            if self.periodic[ax] {
+                let l = self.len.get(ax);
+                let lo = self.min.get(ax);
+                let mut v = x.get(ax);
+                if v < lo || v >= lo + l {
+                    v -= l * ((v - lo) / l).floor();
+                    // Round-off can land exactly on the upper face.
+                    if v >= lo + l {
+                        v = lo;
+                    }
+                    x.set(ax, v);
+                }
+            }
+        }
+        x
+    }
+}
+
+/// Verlet neighbour list of sphere pairs.
+#[derive(Debug, Clone)]
+pub struct NeighborList {
+    /// Skin distance, m.
+    pub skin: f64,
+    /// Candidate pairs (i < j), sorted.
+    pub pairs: Vec<(u32, u32)>,
+    /// Sphere positions at the last build.
+    ref_pos: Vec<Vec3>,
+    /// Number of builds so far.
+    pub builds: u64,
+}
+
+/// Largest number of grid cells per sphere before the cells are made larger (bounds memory
+/// for sparse scenes in big boxes).
+const MAX_CELLS_PER_SPHERE: usize = 4;
+
+impl NeighborList {
+    /// An empty list with the given skin.
+    pub fn new(skin: f64) -> NeighborList {
+        NeighborList {
+            skin,
+            pairs: Vec::new(),
+            ref_pos: Vec::new(),
+            builds: 0,
+        }
+    }
+
+    /// Whether the list must be rebuilt: the number of spheres changed, or one moved more than
+    /// half the skin since the last build.
+    pub fn needs_rebuild(&self, spheres: &Spheres, pbox: &PeriodicBox) -> bool {
+        if self.ref_pos.len() != spheres.len() || self.builds == 0 {
+            return true;
+        }
+        let lim = 0.25 * self.skin * self.skin;
+        spheres
+            .pos
+            .par_iter()
+            .zip(self.ref_pos.par_iter())
+            .with_min_len(4096)
+            .any(|(p, r)| pbox.min_image(*p - *r).norm2() > lim)
+    }
+
+    /// Rebuilds the list from the current sphere positions.
+    pub fn build(&mut self, spheres: &Spheres, pbox: &PeriodicBox) {
+        self.builds += 1;
+        self.ref_pos.clone_from(&spheres.pos);
+        let n = spheres.len();
+        self.pairs.clear();
+        if n < 2 {
+            return;
+        }
+        let rmax = spheres.radius.iter().copied().fold(0.0, f64::max);
+        let mut cell = 2.0 * rmax + self.skin;
+        let dims = loop {
+            let d = [0, 1, 2].map(|ax| ((pbox.len.get(ax) / cell).floor() as usize).max(1));
+            if d[0] * d[1] * d[2] <= (MAX_CELLS_PER_SPHERE * n).max(64) {
+                break d;
+            }
+            cell *= 1.26;
+        };
+        let csize = Vec3::new(
+            pbox.len.x / dims[0] as f64,
+            pbox.len.y / dims[1] as f64,
+            pbox.len.z / dims[2] as f64,
+        );
+        let cell_of = |p: Vec3| -> [usize; 3] {
+            let q = pbox.wrap(p);
+            [0, 1, 2].map(|ax| {
+                let f = ((q.get(ax) - pbox.min.get(ax)) / csize.get(ax)).floor();
+                (f.max(0.0) as usize).min(dims[ax] - 1)
+            })
+        };
+        let flat = |c: [usize; 3]| (c[2] * dims[1] + c[1]) * dims[0] + c[0];
+        let ncell = dims[0] * dims[1] * dims[2];
+        let cells: Vec<[usize; 3]> = spheres.pos.par_iter().map(|p| cell_of(*p)).collect();
+        let mut start = vec![0u32; ncell + 1];
+        for c in &cells {
+            start[flat(*c) + 1] += 1;
+        }
+        for k in 0..ncell {
+            start[k + 1] += start[k];
+        }
+        let mut fill = start.clone();
+        let mut sorted = vec![0u32; n];
+        for (i, c) in cells.iter().enumerate() {
+            let f = flat(*c);
+            sorted[fill[f] as usize] = i as u32;
+            fill[f] += 1;
+        }
+        // Neighbouring cell indices along one axis, without repeats on small periodic grids.
+        let neighbours_1d = |ax: usize, c: usize| -> ([usize; 3], usize) {
+            let d = dims[ax];
+            let mut out = [0usize; 3];
+            let mut k = 0;
+            for off in [-1i64, 0, 1] {
+                let v = c as i64 + off;
+                let v = if pbox.periodic[ax] {
+                    v.rem_euclid(d as i64)
+                } else if v < 0 || v >= d as i64 {
+                    continue;
+                } else {
+                    v
+                } as usize;
+                if !out[..k].contains(&v) {
+                    out[k] = v;
+                    k += 1;
+                }
+            }
+            (out, k)
+        };
+        let skin = self.skin;
+        const CHUNK: usize = 2048;
+        let chunks: Vec<Vec<(u32, u32)>> = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|ch| {
+                let mut out = Vec::new();
+                let mut local: Vec<u32> = Vec::new();
+                let end = ((ch + 1) * CHUNK).min(n);
+                for (i, &c) in cells.iter().enumerate().take(end).skip(ch * CHUNK) {
+                    let pi = spheres.pos[i];
+                    let ri = spheres.radius[i];
+                    let oi = spheres.owner[i];
+                    local.clear();
+                    let (xs, nx) = neighbours_1d(0, c[0]);
+                    let (ys, ny) = neighbours_1d(1, c[1]);
+                    let (zs, nz) = neighbours_1d(2, c[2]);
+                    for &z in &zs[..nz] {
+                        for &y in &ys[..ny] {
+                            for &x in &xs[..nx] {
+                                let f = flat([x, y, z]);
+                                for &j in &sorted[start[f] as usize..start[f + 1] as usize] {
+                                    if j as usize <= i || spheres.owner[j as usize] == oi {
+                                        continue;
+                                    }
+                                    let cut = ri + spheres.radius[j as usize] + skin;
+                                    let d = pbox.min_image(pi - spheres.pos[j as usize]);
+                                    if d.norm2() < cut * cut {
+                                        local.push(j);
+                                    }
+                                }
+                            }
+                        }
+                    }
+                    local.sort_unstable();
+                    out.extend(local.iter().map(|&j| (i as u32, j)));
+                }
+                out
+            })
+            .collect();
+        self.pairs.reserve(chunks.iter().map(Vec::len).sum());
+        for c in chunks {
+            self.pairs.extend_from_slice(&c);
+        }
+    }
+}

@@ -1,0 +1,104 @@
+//! Time integration: velocity Verlet for translation, and for rotation a symplectic splitting
+//! of the rigid body's Euler equations in the body frame.
+//!
+//! Rotation works with the space-frame angular momentum L: the torque half-kicks change L
+//! (exactly, L̇ = T in space), and the free rotation in between is the splitting of
+//! Dullweber, Leimkuhler & McLachlan (J. Chem. Phys. 107, 1997): with body-frame momentum
+//! Lb = Rᵀ L and H = Σ Lb_k²/(2 I_k), the flows of the three terms are exact rotations about
+//! the body axes, composed as 1(dt/2) 2(dt/2) 3(dt) 2(dt/2) 1(dt/2). The scheme is
+//! time-reversible, keeps |L| and the quaternion's norm (renormalised against round-off), and
+//! for isotropic bodies (spheres) reduces to the exact rotation by ω dt.
+
+use rayon::prelude::*;
+
+use crate::math::{Quat, Vec3};
+use crate::particles::Particles;
+
+const MIN_LEN: usize = 1024;
+
+/// ω = R I⁻¹ Rᵀ L.
+#[inline]
+pub fn omega_from_angmom(q: Quat, inertia: Vec3, l: Vec3) -> Vec3 {
+    let lb = q.rotate_inv(l);
+    q.rotate(Vec3::new(
+        lb.x / inertia.x,
+        lb.y / inertia.y,
+        lb.z / inertia.z,
+    ))
+}
+
+/// L = R I Rᵀ ω.
+#[inline]
+pub fn angmom_from_omega(q: Quat, inertia: Vec3, w: Vec3) -> Vec3 {
+    q.rotate(q.rotate_inv(w).mul_elem(inertia))
+}
+
+/// Half kick: v += (F/m + g)·h, L += T·h, ω from L. `h` is half the time step.
+pub fn kick(p: &mut Particles, gravity: Vec3, h: f64) {
+    p.vel
+        .par_iter_mut()
+        .zip(p.force.par_iter())
+        .zip(p.mass.par_iter())
+        .with_min_len(MIN_LEN)
+        .for_each(|((v, f), m)| {
+            *v += (*f / *m + gravity) * h;
+        });
+    p.omega
+        .par_iter_mut()
+        .zip(p.angmom.par_iter_mut())
+        .zip(p.torque.par_iter())
+        .zip(p.quat.par_iter())
+        .zip(p.inertia.par_iter().zip(p.isotropic.par_iter()))
+        .with_min_len(MIN_LEN)
+        .for_each(|((((w, l), t), q), (inertia, iso))| {
+            *l += *t * h;
+            *w = if *iso {
+                *l / inertia.x
+            } else {
+                omega_from_angmom(*q, *inertia, *l)
+            };
+        });
+}
+
+/// The free rotation of a rigid body with body-frame principal moments `inertia` and
+/// space-frame angular momentum `l` over `dt`, starting from orientation `q`.
+#[inline]
+pub fn free_rotation(q: Quat, inertia: Vec3, l: Vec3, dt: f64) -> Quat {
+    let mut q = q;
+    let mut lb = q.rotate_inv(l);
+    let axes = [
+        Vec3::new(1.0, 0.0, 0.0),
+        Vec3::new(0.0, 1.0, 0.0),
+        Vec3::new(0.0, 0.0, 1.0),
+    ];
+    for (k, tau) in [(0, 0.5), (1, 0.5), (2, 1.0), (1, 0.5), (0, 0.5)] {
+        let phi = lb.get(k) / inertia.get(k) * tau * dt;
+        let r = Quat::from_axis_angle(axes[k], phi);
+        q = q.compose(r);
+        lb = r.rotate_inv(lb);
+    }
+    q.normalized()
+}
+
+/// Drift: x += v dt; orientation advanced by the free rotation with the half-step momentum.
+pub fn drift(p: &mut Particles, dt: f64) {
+    p.pos
+        .par_iter_mut()
+        .zip(p.vel.par_iter())
+        .with_min_len(MIN_LEN)
+        .for_each(|(x, v)| *x += *v * dt);
+    p.quat
+        .par_iter_mut()
+        .zip(p.omega.par_iter_mut())
+        .zip(p.angmom.par_iter())
+        .zip(p.inertia.par_iter().zip(p.isotropic.par_iter()))
+        .with_min_len(MIN_LEN)
+        .for_each(|(((q, w), l), (inertia, iso))| {
+            if *iso {
+                *q = Quat::from_rotation_vector(*w * dt).compose(*q).normalized();
+            } else {
+                *q = free_rotation(*q, *inertia, *l, dt);
+                *w = omega_from_angmom(*q, *inertia, *l);
+            }
+        });
+}

@@ -1,0 +1,94 @@
+//! Particle storage as structure of arrays: one `Vec` per field, indexed by particle, plus the
+//! flat list of collision spheres (one per sphere particle, several per clump).
+//!
+//! Particles are only ever appended (lattice, file, random placement, pouring), so a particle's
+//! index is its stable id and a sphere's index is stable too; contact history is keyed by them.
+
+use crate::math::{Quat, Vec3};
+
+/// All particles of a simulation, one array per field.
+#[derive(Debug, Clone, Default)]
+pub struct Particles {
+    /// Position of the centre of mass, m.
+    pub pos: Vec<Vec3>,
+    /// Velocity of the centre of mass, m/s.
+    pub vel: Vec<Vec3>,
+    /// Orientation: unit quaternion rotating the body (principal) frame into space.
+    pub quat: Vec<Quat>,
+    /// Angular velocity in the space frame, rad/s.
+    pub omega: Vec<Vec3>,
+    /// Angular momentum in the space frame, kg·m²/s (the integrated rotational variable).
+    pub angmom: Vec<Vec3>,
+    /// Force of the last force evaluation (contacts only; gravity is added by the integrator), N.
+    pub force: Vec<Vec3>,
+    /// Torque about the centre of mass of the last force evaluation, N·m.
+    pub torque: Vec<Vec3>,
+    /// Mass, kg.
+    pub mass: Vec<f64>,
+    /// Principal moments of inertia (body frame), kg·m².
+    pub inertia: Vec<Vec3>,
+    /// Whether the inertia is isotropic (rotation needs no gyroscopic coupling).
+    pub isotropic: Vec<bool>,
+    /// Shape index.
+    pub shape: Vec<u32>,
+    /// Material index.
+    pub material: Vec<u32>,
+    /// Group index.
+    pub group: Vec<u32>,
+    /// Index of the particle's first collision sphere in [`Spheres`].
+    pub first_sphere: Vec<u32>,
+    /// Number of collision spheres of the particle.
+    pub sphere_count: Vec<u32>,
+}
+
+impl Particles {
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    /// Whether there are no particles.
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+}
+
+/// Collision spheres, one array per field.
+#[derive(Debug, Clone, Default)]
+pub struct Spheres {
+    /// Owning particle.
+    pub owner: Vec<u32>,
+    /// Centre relative to the owner's centre of mass in the owner's body frame, m.
+    pub body_offset: Vec<Vec3>,
+    /// Centre relative to the owner's centre of mass in space (updated every step), m.
+    pub offset: Vec<Vec3>,
+    /// Centre in space (owner position + offset; not wrapped into a periodic box), m.
+    pub pos: Vec<Vec3>,
+    /// Radius, m.
+    pub radius: Vec<f64>,
+}
+
+impl Spheres {
+    /// Number of spheres.
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    /// Whether there are no spheres.
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+}
+
+/// The initial state of one particle to be added.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NewParticle {
+    /// Centre of mass, m.
+    pub pos: Vec3,
+    /// Velocity, m/s.
+    pub vel: Vec3,
+    /// Angular velocity (space frame), rad/s.
+    pub omega: Vec3,
+    /// Orientation of the *shape* frame (as written in the case), unit quaternion.
+    pub orientation: Quat,
+}

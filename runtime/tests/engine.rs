@@ -1,0 +1,501 @@
+//! Engine behaviour: placement, input errors, contact history, determinism, a small settling
+//! run with its output files.
+
+mod common;
+
+use common::*;
+use dem_runtime::math::Vec3;
+use dem_runtime::placement::{lattice, parse_particle_text};
+use dem_runtime::reference::hertz_mindlin;
+use dem_runtime::scene::*;
+use dem_runtime::{RunOptions, RuntimeError, Simulation};
+use std::path::Path;
+
+#[test]
+fn lattice_follows_s1() {
+    // S1.md: box 60 × 60 × 300 mm, spacing 2.2 mm, first centre 1.1 mm from the walls,
+    // x first, then y, then z: 27 × 27 per layer, 28 layers (the last partial). Exact up to
+    // the round-off of margin + i·spacing (1e-15 m).
+    let region = Aabb {
+        min: [0.0; 3],
+        max: [0.06, 0.06, 0.3],
+    };
+    let p = lattice("beads", &region, 2.2e-3, 1.1e-3, 20_000).unwrap();
+    assert_eq!(p.len(), 20_000);
+    let close = |a: Vec3, b: [f64; 3]| (a - Vec3::from_array(b)).norm() < 1e-15;
+    assert!(close(p[0], [1.1e-3, 1.1e-3, 1.1e-3]));
+    assert!(close(p[26], [1.1e-3 + 26.0 * 2.2e-3, 1.1e-3, 1.1e-3]));
+    assert!(close(p[27], [1.1e-3, 3.3e-3, 1.1e-3]));
+    assert!(close(p[729], [1.1e-3, 1.1e-3, 3.3e-3]));
+    // 19 999 = 27·729 + 11·27 + 19.
+    assert!(close(
+        p[19_999],
+        [
+            1.1e-3 + 19.0 * 2.2e-3,
+            1.1e-3 + 11.0 * 2.2e-3,
+            1.1e-3 + 27.0 * 2.2e-3
+        ]
+    ));
+    let layers = p
+        .iter()
+        .map(|x| ((x.z - 1.1e-3) / 2.2e-3).round() as i64)
+        .max()
+        .unwrap()
+        + 1;
+    assert_eq!(layers, 28);
+    // More than fits is an error, not a silent truncation.
+    let small = Aabb {
+        min: [0.0; 3],
+        max: [0.01, 0.01, 0.01],
+    };
+    let err = lattice("beads", &small, 2.2e-3, 1.1e-3, 1000)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("holds only 64"), "{err}");
+}
+
+#[test]
+fn particle_file_errors_have_line_numbers() {
+    let f = Path::new("init.txt");
+    let ok =
+        parse_particle_text("# header\n0 0 0 1 2 3\n\n1 1 1 0 0 0 0.5 0 0 # spin\n", f).unwrap();
+    assert_eq!(ok.len(), 2);
+    assert_eq!(ok[1].omega, Some(Vec3::new(0.5, 0.0, 0.0)));
+    let msg = |t: &str| parse_particle_text(t, f).unwrap_err().to_string();
+    let e = msg("0 0 0 0 0 0\n1 2 3\n");
+    assert!(
+        e.contains("line 2") && e.contains("expected 6 numbers"),
+        "{e}"
+    );
+    let e = msg("0 0 0 0 0 0\n\n0 0 x 0 0 0\n");
+    assert!(
+        e.contains("line 3") && e.contains("`x` is not a number"),
+        "{e}"
+    );
+    let e = msg("0 0 inf 0 0 0\n");
+    assert!(e.contains("line 1") && e.contains("not a finite"), "{e}");
+    // A missing file through the scene: an I/O error naming the file.
+    let mut sc = scene(vec![material("m", 2500.0, 5e6, 0.3)], 1e-3, &[[0, 0]], 0.1);
+    let mut g = lattice_group(
+        0,
+        0,
+        Aabb {
+            min: [0.0; 3],
+            max: [0.0; 3],
+        },
+        1.0,
+        0.0,
+        0,
+    );
+    g.placement = Placement::File {
+        path: "no-such-file.txt".into(),
+    };
+    sc.groups.push(g);
+    let e = Simulation::new(
+        &sc,
+        vec![hertz_mindlin(0.5, 0.5)],
+        1e-5,
+        Path::new("/nonexistent"),
+    )
+    .unwrap_err();
+    assert!(matches!(e, RuntimeError::Io { .. }), "{e}");
+    assert!(e.to_string().contains("no-such-file.txt"));
+}
+
+#[test]
+fn particle_file_placement_reads_state() {
+    let dir = scratch("file-placement");
+    std::fs::write(
+        dir.join("init.txt"),
+        "0.01 0.02 0.03 0.1 0 0\n-0.01 0 0 0 0 0 0 0 7\n",
+    )
+    .unwrap();
+    let mut sc = scene(vec![material("m", 2500.0, 5e6, 0.3)], 1e-3, &[[0, 0]], 0.1);
+    let mut g = lattice_group(
+        0,
+        0,
+        Aabb {
+            min: [0.0; 3],
+            max: [0.0; 3],
+        },
+        1.0,
+        0.0,
+        0,
+    );
+    g.placement = Placement::File {
+        path: "init.txt".into(),
+    };
+    sc.groups.push(g);
+    let sim = Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-5, &dir).unwrap();
+    let p = sim.particles();
+    assert_eq!(p.len(), 2);
+    assert_eq!(p.pos[0], Vec3::new(0.01, 0.02, 0.03));
+    assert_eq!(p.vel[0], Vec3::new(0.1, 0.0, 0.0));
+    assert_eq!(p.omega[1], Vec3::new(0.0, 0.0, 7.0));
+}
+
+#[test]
+fn mesh_walls_are_a_clear_error() {
+    let mut sc = scene(vec![material("m", 2500.0, 5e6, 0.3)], 1e-3, &[[0, 0]], 0.1);
+    sc.walls.push(Wall {
+        name: "hopper".into(),
+        kind: WallKind::Mesh {
+            path: "hopper.stl".into(),
+            scale: 1e-3,
+        },
+        material: 0,
+        motion: None,
+        moving_from_start: false,
+        remove_at: None,
+    });
+    let e = Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-5, Path::new(".")).unwrap_err();
+    assert!(
+        e.to_string().contains("mesh walls (STL) are not supported"),
+        "{e}"
+    );
+}
+
+/// Two spheres sliding past each other: an oblique, frictional contact.
+fn oblique_pair(skin: Option<f64>) -> Simulation {
+    let r = 1e-3;
+    let mut sc = scene(vec![material("m", 2500.0, 5e6, 0.3)], r, &[[0, 0]], 0.1);
+    sc.groups.push(lattice_group(
+        0,
+        0,
+        Aabb {
+            min: [-0.05; 3],
+            max: [0.05; 3],
+        },
+        0.01,
+        0.0,
+        2,
+    ));
+    let mut sim =
+        Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-6, Path::new(".")).unwrap();
+    if let Some(s) = skin {
+        sim.set_skin(s).unwrap();
+    }
+    sim.set_particle_state(
+        0,
+        Vec3::new(-0.004, 0.0, 0.0),
+        Vec3::new(1.0, 0.0, 0.0),
+        Vec3::ZERO,
+    )
+    .unwrap();
+    sim.set_particle_state(1, Vec3::new(0.0, 1.9e-3, 0.0), Vec3::ZERO, Vec3::ZERO)
+        .unwrap();
+    sim
+}
+
+#[test]
+fn history_survives_rebuilds_and_is_dropped_on_separation() {
+    // Tiny skin: the list is rebuilt nearly every step; huge skin: never during the contact.
+    // The trajectories must agree bit for bit (the history is keyed by the pair, not the list).
+    let mut a = oblique_pair(Some(1e-7));
+    let mut b = oblique_pair(Some(0.02));
+    let key = 1u64; // spheres 0 and 1: 0 << 32 | 1
+    let (mut seen, mut ended) = (false, false);
+    for _ in 0..8000 {
+        a.step().unwrap();
+        b.step().unwrap();
+        assert_eq!(a.particles().pos[0], b.particles().pos[0]);
+        match a.contact_state(key) {
+            Some(s) => {
+                assert!(!ended, "contact came back");
+                seen = true;
+                assert!(s.iter().any(|v| *v != 0.0));
+            }
+            None if seen => ended = true,
+            None => {}
+        }
+    }
+    assert!(
+        seen && ended,
+        "no complete contact (seen {seen}, ended {ended})"
+    );
+    assert!(a.neighbor_rebuilds() > 100 * b.neighbor_rebuilds().max(1) / 10);
+    // After separation the history is gone; a fresh contact starts from the initial state:
+    // after one step its spring is exactly v_t·dt (projected), not the old value.
+    assert!(a.contact_state(key).is_none());
+    a.set_particle_state(
+        0,
+        Vec3::new(0.0, 0.0, 0.0),
+        Vec3::new(0.5, 0.0, 0.0),
+        Vec3::ZERO,
+    )
+    .unwrap();
+    a.set_particle_state(1, Vec3::new(0.0, 1.99e-3, 0.0), Vec3::ZERO, Vec3::ZERO)
+        .unwrap();
+    a.step().unwrap();
+    let s = a.contact_state(key).expect("in contact");
+    let c = a.contacts()[0];
+    assert!((s[0] - c.tangential_velocity.x * a.dt()).abs() < 1e-3 * (0.5 * a.dt()));
+}
+
+fn settle_scene(count: u64) -> Scene {
+    // S1-like: 2 mm beads, E = 5 MPa, ν = 0.3, e = 0.5, μ = 0.5, a closed box; a dense lattice
+    // (spacing 2.02 mm) so that contacts form in the first steps.
+    let r = 1e-3;
+    let mut sc = scene(vec![material("glass", 2500.0, 5e6, 0.3)], r, &[[0, 0]], 0.0);
+    sc.name = "settle".into();
+    sc.gravity = [0.0, 0.0, -9.81];
+    sc.domain = Domain {
+        min: [0.0; 3],
+        max: [0.02, 0.02, 0.1],
+        periodic: [false; 3],
+        walls: Some(0),
+    };
+    let mut g = lattice_group(
+        0,
+        0,
+        Aabb {
+            min: [0.0; 3],
+            max: [0.02, 0.02, 0.1],
+        },
+        2.02e-3,
+        1.0e-3,
+        count,
+    );
+    g.velocity = VectorInit::Random {
+        amplitude: 0.05,
+        seed: 12345,
+    };
+    sc.groups.push(g);
+    sc.schedule.end_time = 200.0 * 1e-5;
+    sc
+}
+
+#[test]
+fn same_result_with_one_and_two_threads() {
+    // Bitwise: forces are summed in contact order and kernels run on fixed chunks.
+    let run = |threads: usize| {
+        let sc = settle_scene(300);
+        let mut sim =
+            Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-5, Path::new(".")).unwrap();
+        let opts = RunOptions {
+            out_dir: scratch(&format!("threads{threads}")),
+            max_steps: Some(60),
+            threads,
+        };
+        sim.run_schedule(&opts, &mut |_| {}).unwrap();
+        sim.particles()
+            .pos
+            .iter()
+            .chain(sim.particles().omega.iter())
+            .map(|v| v.to_array())
+            .collect::<Vec<_>>()
+    };
+    let a = run(1);
+    let b = run(2);
+    assert_eq!(a.len(), 600);
+    for (x, y) in a.iter().zip(&b) {
+        for k in 0..3 {
+            assert_eq!(x[k].to_bits(), y[k].to_bits());
+        }
+    }
+}
+
+#[test]
+fn settling_run_writes_outputs() {
+    let mut sc = settle_scene(500);
+    sc.schedule.outputs = vec![
+        Output {
+            every: 50e-5,
+            kind: OutputKind::Vtk {
+                path: "out/settle".into(),
+            },
+        },
+        Output {
+            every: 10e-5,
+            kind: OutputKind::Record {
+                quantities: vec![
+                    "kinetic_energy".into(),
+                    "potential_energy".into(),
+                    "rotational_energy".into(),
+                    "contacts".into(),
+                    "max_overlap_ratio".into(),
+                ],
+                path: "out/settle.csv".into(),
+            },
+        },
+    ];
+    let dir = scratch("settle");
+    let mut sim =
+        Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-5, Path::new(".")).unwrap();
+    let mut calls = 0;
+    let summary = sim
+        .run_schedule(
+            &RunOptions {
+                out_dir: dir.clone(),
+                max_steps: None,
+                threads: 2,
+            },
+            &mut |_| calls += 1,
+        )
+        .unwrap();
+    assert_eq!(summary.steps, 200);
+    assert_eq!(summary.particles, 500);
+    assert!(
+        summary.contacts_final > 100,
+        "contacts {}",
+        summary.contacts_final
+    );
+    assert!(calls >= 100);
+    let json = serde_json::to_string(&summary).unwrap();
+    assert!(json.contains("\"status\":\"ok\"") && json.contains("particle_steps_per_s"));
+    for p in &sim.particles().pos {
+        assert!(p.is_finite());
+    }
+    // CSV: header with units, one row at t = 0 and every 10 steps.
+    let csv = std::fs::read_to_string(dir.join("out/settle.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines[0], "time [s],kinetic_energy [J],potential_energy [J],rotational_energy [J],contacts [1],max_overlap_ratio [1]");
+    assert_eq!(lines.len(), 1 + 21);
+    let rows: Vec<Vec<f64>> = lines[1..]
+        .iter()
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    // Mechanical energy (kinetic + rotational + potential) only decreases once contacts
+    // dissipate; allow 1e-3 of the kinetic scale for the integrator's bounded energy error.
+    let total: Vec<f64> = rows.iter().map(|r| r[1] + r[2] + r[3]).collect();
+    let scale = rows.iter().map(|r| r[1]).fold(0.0, f64::max);
+    for w in total.windows(2).skip(1) {
+        assert!(
+            w[1] <= w[0] + 1e-3 * scale,
+            "energy rose: {} -> {}",
+            w[0],
+            w[1]
+        );
+    }
+    assert!(total[total.len() - 1] < total[1]);
+    // VTK: five frames (t = 0, 0.5, 1, 1.5, 2 ms), each with 500 points; a .pvd listing them.
+    let pvd = std::fs::read_to_string(dir.join("out/settle.pvd")).unwrap();
+    assert_eq!(pvd.matches("<DataSet").count(), 5);
+    let vtu = std::fs::read_to_string(dir.join("out/settle_000004.vtu")).unwrap();
+    assert!(vtu.starts_with("<?xml") && vtu.trim_end().ends_with("</VTKFile>"));
+    assert!(vtu.contains("NumberOfPoints=\"500\""));
+    for name in [
+        "id",
+        "group",
+        "radius",
+        "velocity",
+        "angular_velocity",
+        "orientation",
+        "rotation",
+        "force",
+    ] {
+        assert!(vtu.contains(&format!("Name=\"{name}\"")), "{name}");
+    }
+    assert_eq!(
+        vtu.matches("<DataArray").count(),
+        vtu.matches("</DataArray>").count()
+    );
+    assert!(!dir.join("out/settle_000004.vtu.tmp").exists());
+}
+
+#[test]
+fn unwritable_output_folder_is_an_error() {
+    let mut sc = settle_scene(10);
+    sc.schedule.outputs = vec![Output {
+        every: 1e-4,
+        kind: OutputKind::Vtk { path: "f".into() },
+    }];
+    let dir = scratch("unwritable");
+    let blocker = dir.join("file");
+    std::fs::write(&blocker, "x").unwrap();
+    let mut sim =
+        Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-5, Path::new(".")).unwrap();
+    let e = sim
+        .run_schedule(
+            &RunOptions {
+                out_dir: blocker.join("sub"),
+                max_steps: Some(1),
+                threads: 1,
+            },
+            &mut |_| {},
+        )
+        .unwrap_err();
+    assert!(matches!(e, RuntimeError::Io { .. }), "{e}");
+}
+
+#[test]
+fn periodic_axes_wrap_and_interact_across() {
+    // Two spheres touching across the periodic x faces push each other apart through the
+    // boundary (minimum image), and positions stay inside the box.
+    let r = 1e-3;
+    let mut sc = scene(vec![material("m", 2500.0, 5e6, 0.3)], r, &[[0, 0]], 0.01);
+    sc.domain.periodic = [true, false, false];
+    sc.groups.push(lattice_group(
+        0,
+        0,
+        Aabb {
+            min: [-0.005; 3],
+            max: [0.005; 3],
+        },
+        0.004,
+        0.0,
+        2,
+    ));
+    let mut sim =
+        Simulation::new(&sc, vec![hertz_mindlin(0.9, 0.0)], 1e-6, Path::new(".")).unwrap();
+    sim.set_particle_state(
+        0,
+        Vec3::new(-0.01 + 0.95e-3, 0.0, 0.0),
+        Vec3::ZERO,
+        Vec3::ZERO,
+    )
+    .unwrap();
+    sim.set_particle_state(
+        1,
+        Vec3::new(0.01 - 0.95e-3, 0.0, 0.0),
+        Vec3::ZERO,
+        Vec3::ZERO,
+    )
+    .unwrap();
+    sim.step().unwrap();
+    assert_eq!(sim.stats().contacts, 1);
+    for _ in 0..2000 {
+        sim.step().unwrap();
+    }
+    let p = sim.particles();
+    // Particle 0 was pushed in +x, particle 1 in −x (through the periodic face).
+    assert!(p.vel[0].x > 0.0 && p.vel[1].x < 0.0);
+    for x in &p.pos {
+        assert!(x.x >= -0.01 && x.x < 0.01);
+    }
+}
+
+#[test]
+fn random_placement_is_seeded_and_errors_when_full() {
+    let r = 1e-3;
+    let mut sc = scene(vec![material("m", 2500.0, 5e6, 0.3)], r, &[[0, 0]], 0.05);
+    let mut g = lattice_group(
+        0,
+        0,
+        Aabb {
+            min: [0.0; 3],
+            max: [0.0; 3],
+        },
+        1.0,
+        0.0,
+        0,
+    );
+    g.placement = Placement::Random {
+        region: Aabb {
+            min: [-0.01; 3],
+            max: [0.01; 3],
+        },
+        count: 100,
+        seed: 3,
+    };
+    sc.groups.push(g);
+    let a = Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-5, Path::new(".")).unwrap();
+    let b = Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-5, Path::new(".")).unwrap();
+    assert_eq!(a.particles().pos, b.particles().pos);
+    assert_eq!(a.stats().contacts, 0);
+    if let Placement::Random { count, .. } = &mut sc.groups[0].placement {
+        *count = 900; // ~47 % solid fraction: beyond random sequential placement (~38 %)
+    }
+    let e = Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-5, Path::new(".")).unwrap_err();
+    assert!(e.to_string().contains("without overlap"), "{e}");
+}
