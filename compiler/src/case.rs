@@ -1434,7 +1434,7 @@ impl Ctx {
 
     fn schedule(&mut self, s: Option<&dem_grammar::ast::Schedule>, env: &dyn Env, wall_index: &HashMap<String, usize>, wall_names: &[String], walls: &mut [Wall]) -> Option<dem_runtime::scene::Schedule> {
         let Some(s) = s else {
-            self.err(Diagnostic::error("E0601", "the case has no schedule", Span::new(0, 0), "").with_help("add `schedule { dt = 10 us, run 0.1 s }`"));
+            self.err(Diagnostic::error("E0601", "the case has no schedule", Span::new(0, 0), "").with_help("add `schedule { dt = 10 us; run 0.1 s }`"));
             return None;
         };
         let time = |c: &mut Ctx, e: &Expr, what: &str, lo: Bound| -> Option<f64> {

@@ -108,6 +108,16 @@ impl<'a> Fields<'a> {
         }
     }
 
+    /// Reports a bare name that is close to a parameter's name as a likely typo of it
+    /// (`count = cont`), instead of "must be a number, not the name `cont`".
+    fn misspelt_param(&self, v: &CVal, env: &dyn Env, diags: &mut Vec<Diagnostic>) -> bool {
+        let CVal::Name(id) = v else { return false };
+        let names = env.names();
+        let Some(h) = did_you_mean(&id.name, names.iter().map(|s| s.as_str())) else { return false };
+        diags.push(Diagnostic::error("E0203", format!("unknown name `{}`", id.name), id.span, "not a parameter").with_help(format!("did you mean `{h}`?")));
+        true
+    }
+
     /// A scalar of dimension `dim` in SI, range-checked.
     #[allow(clippy::too_many_arguments)]
     pub fn num(&self, key: &str, dim: Dim, lo: Bound, hi: Bound, required: Option<&str>, env: &dyn Env, diags: &mut Vec<Diagnostic>) -> Option<f64> {
@@ -117,6 +127,9 @@ impl<'a> Fields<'a> {
             }
             return None;
         };
+        if self.misspelt_param(&v, env, diags) {
+            return None;
+        }
         let x = match v {
             CVal::Num(x, d) if d == dim || (x == 0.0 && d.is_none()) => x,
             CVal::Num(_, d) => {
@@ -144,6 +157,9 @@ impl<'a> Fields<'a> {
             }
             return None;
         };
+        if self.misspelt_param(&v, env, diags) {
+            return None;
+        }
         to_int(key, &v, span, min, max, diags)
     }
 
@@ -155,6 +171,9 @@ impl<'a> Fields<'a> {
             }
             return None;
         };
+        if self.misspelt_param(&v, env, diags) {
+            return None;
+        }
         to_tuple(key, &self.what, &v, span, n, dim, diags)
     }
 

@@ -456,9 +456,10 @@ impl Checker<'_> {
                     if !it.fits(t) {
                         self.diags.push(Diagnostic::error("E0111", format!("state `{}` is {t} but its initial value is a {it}", name.name), init.span, format!("{it}")).with_label(ty.span, format!("{t}")));
                     }
+                    // A bare name evaluates to `CVal::Name` without error; it is not a constant either.
                     match eval(init, &NoEnv) {
-                        Ok(_) => {}
-                        Err(_) => self.diags.push(Diagnostic::error("E0512", "the initial value of a state must be a constant", init.span, "not constant")),
+                        Ok(CVal::Num(..) | CVal::Tuple(..)) => {}
+                        _ => self.diags.push(Diagnostic::error("E0512", "the initial value of a state must be a constant", init.span, "not constant")),
                     }
                     self.declare(name, t, Role::State);
                     states.push(StateInfo { name: name.name.clone(), ty: t, span: name.span });

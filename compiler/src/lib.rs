@@ -9,6 +9,7 @@ pub mod eval;
 pub mod fields;
 pub mod laws;
 pub mod stdlib;
+pub mod timestep;
 pub mod units;
 
 pub use case::{check, Checked, Options};

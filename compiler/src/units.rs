@@ -15,12 +15,12 @@ pub struct Ratio {
     pub den: i64,
 }
 
-fn gcd(a: i64, b: i64) -> i64 {
+fn gcd(a: i64, b: i64) -> i128 {
     let (mut a, mut b) = (a.unsigned_abs(), b.unsigned_abs());
     while b != 0 {
         (a, b) = (b, a % b);
     }
-    a.max(1) as i64
+    a.max(1) as i128
 }
 
 /// Largest exponent magnitude and denominator accepted, so that arithmetic cannot overflow.
@@ -37,16 +37,17 @@ impl Ratio {
         if den == 0 {
             return None;
         }
+        // In i128, so that i64::MIN (an exponent `m^-9223372036854775808`) cannot overflow.
         let g = gcd(num, den);
-        let (mut n, mut d) = (num / g, den / g);
+        let (mut n, mut d) = (num as i128 / g, den as i128 / g);
         if d < 0 {
             n = -n;
             d = -d;
         }
-        if n.abs() > MAX_EXP || d > MAX_EXP {
+        if n.abs() > MAX_EXP as i128 || d > MAX_EXP as i128 {
             return None;
         }
-        Some(Ratio { num: n, den: d })
+        Some(Ratio { num: n as i64, den: d as i64 })
     }
     /// An integer.
     pub fn int(n: i64) -> Ratio {

@@ -264,7 +264,9 @@ fn syntax_error(source: &str, e: pest::error::Error<Rule>) -> Diagnostic {
     };
     let mut d = Diagnostic::error("E0001", message, Span::new(pos, pos + len), label);
     if let Some(t) = &found {
-        if t == "=" && source[..pos].trim_end().ends_with('=') {
+        // `x == 1` where a field or an assignment was expected, or `if a = b` in a condition.
+        let in_expr = expected.as_deref().is_some_and(|x| x.contains("an operator"));
+        if t == "=" && (source[..pos].trim_end().ends_with('=') || source[pos + 1..].starts_with('=') || in_expr) {
             d = d.with_help("`==` compares; a single `=` assigns");
         } else if t.chars().all(|c| c.is_ascii_digit() || c == '.') {
             d = d.with_help("a number cannot follow a value directly: did you forget an operator or a comma?");
