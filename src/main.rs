@@ -14,7 +14,11 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 #[derive(Parser)]
-#[command(name = "dem", version, about = "A typed case language for DEM and CFD-DEM simulation")]
+#[command(
+    name = "dem",
+    version,
+    about = "A typed case language for DEM and CFD-DEM simulation"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -76,16 +80,29 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Check { files, format, set, deny_warnings } => cmd_check(&files, format, &set, deny_warnings),
+        Command::Check {
+            files,
+            format,
+            set,
+            deny_warnings,
+        } => cmd_check(&files, format, &set, deny_warnings),
         Command::Fmt { files, check } => cmd_fmt(&files, check),
-        Command::Run { case, out, threads, steps, set } => cmd_run(&case, out, threads, steps, &set),
+        Command::Run {
+            case,
+            out,
+            threads,
+            steps,
+            set,
+        } => cmd_run(&case, out, threads, steps, &set),
     }
 }
 
 fn parse_sets(set: &[String]) -> Result<Vec<(String, String)>, String> {
     set.iter()
         .map(|s| match s.split_once('=') {
-            Some((n, v)) if !n.trim().is_empty() => Ok((n.trim().to_string(), v.trim().to_string())),
+            Some((n, v)) if !n.trim().is_empty() => {
+                Ok((n.trim().to_string(), v.trim().to_string()))
+            }
             _ => Err(format!("--set expects NAME=VALUE, got `{s}`")),
         })
         .collect()
@@ -96,8 +113,17 @@ fn color() -> bool {
 }
 
 fn options_for(path: &Path, overrides: Vec<(String, String)>) -> Options {
-    let base = path.parent().map(|p| if p.as_os_str().is_empty() { PathBuf::from(".") } else { p.to_path_buf() });
-    Options { overrides, base_dir: base }
+    let base = path.parent().map(|p| {
+        if p.as_os_str().is_empty() {
+            PathBuf::from(".")
+        } else {
+            p.to_path_buf()
+        }
+    });
+    Options {
+        overrides,
+        base_dir: base,
+    }
 }
 
 /// Prints the diagnostics of a check; returns (errors, warnings).
@@ -155,7 +181,15 @@ fn cmd_check(files: &[PathBuf], format: Format, set: &[String], deny_warnings: b
         errors += e;
         warnings += w;
         if format == Format::Human && e == 0 {
-            eprintln!("{}: ok{}", f.display(), if w > 0 { format!(" ({w} warning{})", if w == 1 { "" } else { "s" }) } else { String::new() });
+            eprintln!(
+                "{}: ok{}",
+                f.display(),
+                if w > 0 {
+                    format!(" ({w} warning{})", if w == 1 { "" } else { "s" })
+                } else {
+                    String::new()
+                }
+            );
         }
     }
     if usage {
@@ -180,10 +214,14 @@ fn cmd_fmt(files: &[PathBuf], check: bool) -> ExitCode {
             }
         };
         let name = f.display().to_string();
-        let result = dem_grammar::decode(&bytes).and_then(|src| dem_grammar::format(src).map(|out| (src.to_string(), out)));
+        let result = dem_grammar::decode(&bytes)
+            .and_then(|src| dem_grammar::format(src).map(|out| (src.to_string(), out)));
         match result {
             Err(d) => {
-                eprint!("{}", d.render(&name, &String::from_utf8_lossy(&bytes), color()));
+                eprint!(
+                    "{}",
+                    d.render(&name, &String::from_utf8_lossy(&bytes), color())
+                );
                 code = ExitCode::from(1);
             }
             Ok((src, out)) if out != src => {
@@ -231,7 +269,13 @@ fn kernels(scene: &Scene) -> Result<Vec<ContactLaw>, String> {
         .collect()
 }
 
-fn cmd_run(case: &Path, out: Option<PathBuf>, threads: usize, steps: Option<u64>, set: &[String]) -> ExitCode {
+fn cmd_run(
+    case: &Path,
+    out: Option<PathBuf>,
+    threads: usize,
+    steps: Option<u64>,
+    set: &[String],
+) -> ExitCode {
     let overrides = match parse_sets(set) {
         Ok(o) => o,
         Err(e) => {
@@ -248,7 +292,12 @@ fn cmd_run(case: &Path, out: Option<PathBuf>, threads: usize, steps: Option<u64>
     };
     let checked = check_source(&bytes, &options_for(case, overrides));
     let source = String::from_utf8_lossy(&bytes);
-    let (errors, _) = report(&case.display().to_string(), &source, &checked, Format::Human);
+    let (errors, _) = report(
+        &case.display().to_string(),
+        &source,
+        &checked,
+        Format::Human,
+    );
     let Some(scene) = checked.scene.filter(|_| errors == 0) else {
         eprintln!("error: {} has errors; nothing was run", case.display());
         return ExitCode::from(1);
@@ -257,7 +306,10 @@ fn cmd_run(case: &Path, out: Option<PathBuf>, threads: usize, steps: Option<u64>
         TimeStep::Fixed(dt) => dt,
         TimeStep::Auto => match dem_compiler::timestep::auto_dt(&scene) {
             Some(dt) => {
-                eprintln!("dt = auto: {dt:.3e} s ({} % of the smallest Rayleigh time)", dem_compiler::timestep::AUTO_FRACTION * 100.0);
+                eprintln!(
+                    "dt = auto: {dt:.3e} s ({} % of the smallest Rayleigh time)",
+                    dem_compiler::timestep::AUTO_FRACTION * 100.0
+                );
                 dt
             }
             None => {
@@ -275,7 +327,10 @@ fn cmd_run(case: &Path, out: Option<PathBuf>, threads: usize, steps: Option<u64>
     };
     let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
     if let Err(e) = std::fs::create_dir_all(&out_dir) {
-        eprintln!("error: cannot create output folder {}: {e}", out_dir.display());
+        eprintln!(
+            "error: cannot create output folder {}: {e}",
+            out_dir.display()
+        );
         return ExitCode::from(1);
     }
     let base = case.parent().unwrap_or(Path::new("."));
@@ -286,21 +341,33 @@ fn cmd_run(case: &Path, out: Option<PathBuf>, threads: usize, steps: Option<u64>
             return ExitCode::from(1);
         }
     };
-    let opts = dem_runtime::RunOptions { out_dir: out_dir.clone(), max_steps: steps, threads };
+    let opts = dem_runtime::RunOptions {
+        out_dir: out_dir.clone(),
+        max_steps: steps,
+        threads,
+    };
     let start = Instant::now();
     let mut last = Instant::now();
     let tty = std::io::stderr().is_terminal();
     let mut progress = |p: &dem_runtime::Progress| {
         let now = Instant::now();
-        if now.duration_since(last).as_secs_f64() < if tty { 0.25 } else { 5.0 } && p.step < p.total_steps {
+        if now.duration_since(last).as_secs_f64() < if tty { 0.25 } else { 5.0 }
+            && p.step < p.total_steps
+        {
             return;
         }
         last = now;
         let el = now.duration_since(start).as_secs_f64().max(1e-9);
         let frac = p.step as f64 / p.total_steps.max(1) as f64;
-        let eta = if frac > 0.0 { el * (1.0 - frac) / frac } else { 0.0 };
+        let eta = if frac > 0.0 {
+            el * (1.0 - frac) / frac
+        } else {
+            0.0
+        };
         let rate = p.particles as f64 * p.step as f64 / el;
-        let bar: String = (0..30).map(|i| if (i as f64) < frac * 30.0 { '#' } else { '.' }).collect();
+        let bar: String = (0..30)
+            .map(|i| if (i as f64) < frac * 30.0 { '#' } else { '.' })
+            .collect();
         let line = format!(
             "[{bar}] step {}/{}  t = {:.4} s  ETA {:.0} s  {:.2e} particle-steps/s  contacts {}",
             p.step, p.total_steps, p.time, eta, rate, p.contacts
@@ -337,7 +404,8 @@ fn cmd_run(case: &Path, out: Option<PathBuf>, threads: usize, steps: Option<u64>
         }
         Err(e) => {
             eprintln!("error: {e}");
-            let failed = serde_json::json!({ "case": scene.name, "status": format!("failed: {e}") });
+            let failed =
+                serde_json::json!({ "case": scene.name, "status": format!("failed: {e}") });
             let _ = write_atomic(&out_dir.join("summary.json"), failed.to_string().as_bytes());
             ExitCode::from(3)
         }

@@ -35,10 +35,30 @@ fn every_example_case_checks_clean_and_is_formatted() {
     let all = cases();
     assert!(all.len() >= 5, "the issue asks for five example cases");
     for c in &all {
-        let out = dem().arg("check").arg("--deny-warnings").arg(c).output().expect("runs");
-        assert!(out.status.success(), "{} does not check:\n{}", c.display(), String::from_utf8_lossy(&out.stderr));
-        let out = dem().arg("fmt").arg("--check").arg(c).output().expect("runs");
-        assert!(out.status.success(), "{} is not formatted:\n{}", c.display(), String::from_utf8_lossy(&out.stderr));
+        let out = dem()
+            .arg("check")
+            .arg("--deny-warnings")
+            .arg(c)
+            .output()
+            .expect("runs");
+        assert!(
+            out.status.success(),
+            "{} does not check:\n{}",
+            c.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let out = dem()
+            .arg("fmt")
+            .arg("--check")
+            .arg(c)
+            .output()
+            .expect("runs");
+        assert!(
+            out.status.success(),
+            "{} is not formatted:\n{}",
+            c.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
     }
 }
 
@@ -51,11 +71,18 @@ fn readme_example_is_a_valid_case() {
     let f = dir.join("readme.dem");
     std::fs::write(&f, &readme[start..end]).expect("write");
     let out = dem().arg("check").arg(&f).output().expect("runs");
-    assert!(out.status.success(), "README example:\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "README example:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(readme.contains("cargo run --release -- run cases/settle.dem"));
     assert!(readme.contains("cargo test --release --workspace"));
     let ci = std::fs::read_to_string(root().join(".ci/run")).expect(".ci/run");
-    assert!(ci.contains("cargo test --release --workspace"), ".ci/run runs the README's test command");
+    assert!(
+        ci.contains("cargo test --release --workspace"),
+        ".ci/run runs the README's test command"
+    );
 }
 
 #[test]
@@ -64,32 +91,67 @@ fn check_exit_codes_and_json() {
     let bad = dir.join("bad.dem");
     let src = std::fs::read_to_string(root().join("cases/settle.dem")).expect("settle");
     // Two independent mistakes: both must be reported.
-    let broken = src.replace("radius = 1 mm", "radius = 1 mmm").replace("poisson = 0.3", "poisson = 0.7");
+    let broken = src
+        .replace("radius = 1 mm", "radius = 1 mmm")
+        .replace("poisson = 0.3", "poisson = 0.7");
     std::fs::write(&bad, &broken).expect("write");
-    let out = dem().args(["check", "--format", "json"]).arg(&bad).output().expect("runs");
+    let out = dem()
+        .args(["check", "--format", "json"])
+        .arg(&bad)
+        .output()
+        .expect("runs");
     assert_eq!(out.status.code(), Some(1));
     let text = String::from_utf8_lossy(&out.stdout);
-    let objs: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).expect("one JSON object per line")).collect();
+    let objs: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("one JSON object per line"))
+        .collect();
     let codes: Vec<&str> = objs.iter().filter_map(|o| o["code"].as_str()).collect();
-    assert!(codes.contains(&"E0101") && codes.contains(&"E0301"), "{codes:?}");
+    assert!(
+        codes.contains(&"E0101") && codes.contains(&"E0301"),
+        "{codes:?}"
+    );
     let unit = objs.iter().find(|o| o["code"] == "E0101").expect("E0101");
-    let (s, e) = (unit["span"]["start"].as_u64().expect("start") as usize, unit["span"]["end"].as_u64().expect("end") as usize);
+    let (s, e) = (
+        unit["span"]["start"].as_u64().expect("start") as usize,
+        unit["span"]["end"].as_u64().expect("end") as usize,
+    );
     assert_eq!(&broken[s..e], "mmm");
     assert_eq!(unit["help"], "did you mean `mm`?");
     assert_eq!(unit["severity"], "error");
     let line = broken[..s].matches('\n').count() + 1;
     assert_eq!(unit["line"].as_u64(), Some(line as u64));
     // Usage errors exit 2: a missing file, a malformed --set, an unknown flag.
-    let out = dem().args(["check", "/nonexistent/case.dem"]).output().expect("runs");
+    let out = dem()
+        .args(["check", "/nonexistent/case.dem"])
+        .output()
+        .expect("runs");
     assert_eq!(out.status.code(), Some(2));
-    let out = dem().args(["check", "--set", "oops"]).arg(root().join("cases/settle.dem")).output().expect("runs");
+    let out = dem()
+        .args(["check", "--set", "oops"])
+        .arg(root().join("cases/settle.dem"))
+        .output()
+        .expect("runs");
     assert_eq!(out.status.code(), Some(2));
     let out = dem().args(["check", "--bogus"]).output().expect("runs");
     assert_eq!(out.status.code(), Some(2));
     // A clean case exits 0; an override of the wrong dimension is an error.
     let settle = root().join("cases/settle.dem");
-    assert_eq!(dem().arg("check").arg(&settle).output().expect("runs").status.code(), Some(0));
-    let out = dem().args(["check", "--set", "dt=5 mm"]).arg(&settle).output().expect("runs");
+    assert_eq!(
+        dem()
+            .arg("check")
+            .arg(&settle)
+            .output()
+            .expect("runs")
+            .status
+            .code(),
+        Some(0)
+    );
+    let out = dem()
+        .args(["check", "--set", "dt=5 mm"])
+        .arg(&settle)
+        .output()
+        .expect("runs");
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("E0702"));
 }
@@ -99,25 +161,63 @@ fn fmt_rewrites_and_check_detects() {
     let dir = tmp("fmt");
     let f = dir.join("messy.dem");
     let src = std::fs::read_to_string(root().join("cases/settle.dem")).expect("settle");
-    let messy = src.replace("material glass { density", "material   glass {density").replace("\n\n", "\n\n\n\n");
+    let messy = src
+        .replace("material glass { density", "material   glass {density")
+        .replace("\n\n", "\n\n\n\n");
     std::fs::write(&f, &messy).expect("write");
-    assert_eq!(dem().args(["fmt", "--check"]).arg(&f).output().expect("runs").status.code(), Some(1));
-    assert!(dem().arg("fmt").arg(&f).output().expect("runs").status.success());
+    assert_eq!(
+        dem()
+            .args(["fmt", "--check"])
+            .arg(&f)
+            .output()
+            .expect("runs")
+            .status
+            .code(),
+        Some(1)
+    );
+    assert!(dem()
+        .arg("fmt")
+        .arg(&f)
+        .output()
+        .expect("runs")
+        .status
+        .success());
     assert_eq!(std::fs::read_to_string(&f).expect("read"), src);
-    assert!(dem().args(["fmt", "--check"]).arg(&f).output().expect("runs").status.success());
+    assert!(dem()
+        .args(["fmt", "--check"])
+        .arg(&f)
+        .output()
+        .expect("runs")
+        .status
+        .success());
 }
 
 #[test]
 fn run_writes_vtk_csv_and_summary() {
     let dir = tmp("run");
     let out = dem()
-        .args(["run", "--set", "count=300", "--steps", "400", "--threads", "2", "--out"])
+        .args([
+            "run",
+            "--set",
+            "count=300",
+            "--steps",
+            "400",
+            "--threads",
+            "2",
+            "--out",
+        ])
         .arg(&dir)
         .arg(root().join("cases/settle.dem"))
         .output()
         .expect("runs");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary")).expect("json");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary"))
+            .expect("json");
     assert_eq!(summary["status"], "ok");
     assert_eq!(summary["particles"], 300);
     assert_eq!(summary["steps"], 400);
@@ -132,8 +232,18 @@ fn run_refuses_a_case_with_errors() {
     let dir = tmp("runbad");
     let f = dir.join("bad.dem");
     let src = std::fs::read_to_string(root().join("cases/settle.dem")).expect("settle");
-    std::fs::write(&f, src.replace("law = hertz_mindlin", "law = hertz_mindlinn")).expect("write");
-    let out = dem().arg("run").arg(&f).arg("--out").arg(&dir).output().expect("runs");
+    std::fs::write(
+        &f,
+        src.replace("law = hertz_mindlin", "law = hertz_mindlinn"),
+    )
+    .expect("write");
+    let out = dem()
+        .arg("run")
+        .arg(&f)
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .expect("runs");
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("did you mean `hertz_mindlin`?"), "{err}");

@@ -66,7 +66,20 @@ impl Checked {
 
 /// Declaration keywords, for "did you mean".
 pub const KEYWORDS: &[&str] = &[
-    "case", "param", "gravity", "material", "pair", "shape", "domain", "wall", "particles", "fluid", "coupling", "law", "schedule", "study",
+    "case",
+    "param",
+    "gravity",
+    "material",
+    "pair",
+    "shape",
+    "domain",
+    "wall",
+    "particles",
+    "fluid",
+    "coupling",
+    "law",
+    "schedule",
+    "study",
 ];
 
 /// Summary figures a study can measure.
@@ -96,7 +109,15 @@ struct ParamEnv<'a> {
     diags: RefCell<Vec<Diagnostic>>,
     override_diags: RefCell<Vec<(String, Diagnostic)>>,
     extra: RefCell<HashMap<String, CVal>>,
+    /// How many parameter evaluations are in progress (each is a level of recursion).
+    depth: std::cell::Cell<usize>,
+    /// Whether the depth limit was already reported.
+    too_deep: std::cell::Cell<bool>,
 }
+
+/// Longest chain of parameters referring to parameters (`p1 = p0 + 1`, `p2 = p1 + 1`, …) that
+/// is evaluated; each link is a level of recursion, and a case file could hold 10^5 of them.
+pub const MAX_PARAM_DEPTH: usize = 16;
 
 impl Env for ParamEnv<'_> {
     fn lookup(&self, id: &Ident) -> Option<Result<CVal, Diagnostic>> {
@@ -108,9 +129,22 @@ impl Env for ParamEnv<'_> {
             return Some(v.clone().map_err(|_| silent(id.span)));
         }
         if *p.busy.borrow() {
-            return Some(Err(Diagnostic::error("E0210", format!("parameter `{}` depends on itself", id.name), id.span, "used here")
-                .with_label(p.name.span, "declared here")));
+            return Some(Err(Diagnostic::error(
+                "E0210",
+                format!("parameter `{}` depends on itself", id.name),
+                id.span,
+                "used here",
+            )
+            .with_label(p.name.span, "declared here")));
         }
+        if self.depth.get() >= MAX_PARAM_DEPTH {
+            if self.too_deep.replace(true) {
+                return Some(Err(silent(id.span)));
+            }
+            return Some(Err(Diagnostic::error("E0004", format!("parameters refer to parameters too deeply (more than {MAX_PARAM_DEPTH} levels)"), id.span, "too deep")
+                .with_help("give some parameters their values directly instead of through a long chain of parameters")));
+        }
+        self.depth.set(self.depth.get() + 1);
         *p.busy.borrow_mut() = true;
         let result = match &p.override_ {
             Some((text, e)) => {
@@ -124,8 +158,18 @@ impl Env for ParamEnv<'_> {
                         } else {
                             self.override_diags.borrow_mut().push((
                                 text.clone(),
-                                Diagnostic::error("E0702", format!("`--set {}` gives {}, but the parameter is {}", id.name, v.describe(), dv.describe()), e.span, v.describe())
-                                    .with_help("give the override the same unit as the declaration"),
+                                Diagnostic::error(
+                                    "E0702",
+                                    format!(
+                                        "`--set {}` gives {}, but the parameter is {}",
+                                        id.name,
+                                        v.describe(),
+                                        dv.describe()
+                                    ),
+                                    e.span,
+                                    v.describe(),
+                                )
+                                .with_help("give the override the same unit as the declaration"),
                             ));
                             Err(())
                         }
@@ -149,6 +193,7 @@ impl Env for ParamEnv<'_> {
             },
         };
         *p.busy.borrow_mut() = false;
+        self.depth.set(self.depth.get() - 1);
         *p.value.borrow_mut() = Some(result.clone());
         Some(result.map_err(|_| silent(id.span)))
     }
@@ -166,7 +211,9 @@ fn same_kind(a: &CVal, b: &CVal) -> bool {
     match (a, b) {
         (CVal::Num(_, x), CVal::Num(_, y)) => x == y,
         (CVal::Tuple(t, x), CVal::Tuple(u, y)) => x == y && t.len() == u.len(),
-        (CVal::Str(_), CVal::Str(_)) | (CVal::Bool(_), CVal::Bool(_)) | (CVal::Name(_), CVal::Name(_)) => true,
+        (CVal::Str(_), CVal::Str(_))
+        | (CVal::Bool(_), CVal::Bool(_))
+        | (CVal::Name(_), CVal::Name(_)) => true,
         _ => false,
     }
 }
@@ -178,7 +225,10 @@ struct Named<'a, T> {
 
 /// Checks a parsed case and lowers it to a scene.
 pub fn check(file: &File, opts: &Options) -> Checked {
-    let mut c = Ctx { diags: vec![], base: opts.base_dir.clone() };
+    let mut c = Ctx {
+        diags: vec![],
+        base: opts.base_dir.clone(),
+    };
     c.run(file, opts)
 }
 
@@ -206,7 +256,15 @@ impl Ctx {
             None if known.is_empty() => format!("declare it: `{decl}`"),
             None => format!("known {what}s: {}", known.join(", ")),
         };
-        self.err(Diagnostic::error("E0203", format!("unknown {what} `{}`", id.name), id.span, format!("no {what} of this name")).with_help(help));
+        self.err(
+            Diagnostic::error(
+                "E0203",
+                format!("unknown {what} `{}`", id.name),
+                id.span,
+                format!("no {what} of this name"),
+            )
+            .with_help(help),
+        );
     }
 
     fn resolve_path(&self, p: &str) -> PathBuf {
@@ -220,8 +278,18 @@ impl Ctx {
     fn file_exists(&mut self, p: &str, span: Span, what: &str) {
         let full = self.resolve_path(p);
         if !full.is_file() {
-            self.err(Diagnostic::error("E0304", format!("{what} `{p}` not found"), span, "no such file")
-                .with_help(format!("looked for {}; paths are relative to the case file's folder", full.display())));
+            self.err(
+                Diagnostic::error(
+                    "E0304",
+                    format!("{what} `{p}` not found"),
+                    span,
+                    "no such file",
+                )
+                .with_help(format!(
+                    "looked for {}; paths are relative to the case file's folder",
+                    full.display()
+                )),
+            );
         }
     }
 
@@ -248,27 +316,61 @@ impl Ctx {
             match item {
                 Item::Law(l) => {
                     if let Some(prev) = seen.insert(("law", &l.name.name), l.name.span) {
-                        self.err(Diagnostic::error("E0202", format!("law `{}` is declared twice", l.name.name), l.name.span, "second declaration").with_label(prev, "first declaration"));
+                        self.err(
+                            Diagnostic::error(
+                                "E0202",
+                                format!("law `{}` is declared twice", l.name.name),
+                                l.name.span,
+                                "second declaration",
+                            )
+                            .with_label(prev, "first declaration"),
+                        );
                     } else {
                         user_laws.push(l);
                     }
                 }
                 Item::Schedule(s) => {
                     if schedule.is_some() {
-                        self.err(Diagnostic::error("E0209", "a case has one `schedule`", s.span, "second schedule"));
+                        self.err(Diagnostic::error(
+                            "E0209",
+                            "a case has one `schedule`",
+                            s.span,
+                            "second schedule",
+                        ));
                     } else {
                         schedule = Some(s);
                     }
                 }
                 Item::Decl(d) => {
                     let kw = d.keyword.name.as_str();
-                    let needs_name = matches!(kw, "case" | "param" | "material" | "pair" | "shape" | "wall" | "particles" | "fluid" | "study" | "domain" | "coupling");
+                    let needs_name = matches!(
+                        kw,
+                        "case"
+                            | "param"
+                            | "material"
+                            | "pair"
+                            | "shape"
+                            | "wall"
+                            | "particles"
+                            | "fluid"
+                            | "study"
+                            | "domain"
+                            | "coupling"
+                    );
                     if !KEYWORDS.contains(&kw) {
                         let hint = did_you_mean(kw, KEYWORDS.iter().copied());
-                        self.err(Diagnostic::error("E0201", format!("unknown declaration `{kw}`"), d.keyword.span, "not a declaration").with_help(match hint {
-                            Some(h) => format!("did you mean `{h}`?"),
-                            None => format!("declarations: {}", KEYWORDS.join(", ")),
-                        }));
+                        self.err(
+                            Diagnostic::error(
+                                "E0201",
+                                format!("unknown declaration `{kw}`"),
+                                d.keyword.span,
+                                "not a declaration",
+                            )
+                            .with_help(match hint {
+                                Some(h) => format!("did you mean `{h}`?"),
+                                None => format!("declarations: {}", KEYWORDS.join(", ")),
+                            }),
+                        );
                         continue;
                     }
                     if needs_name && d.name.is_none() {
@@ -278,7 +380,15 @@ impl Ctx {
                             "pair" => "pair glass ~ steel { … }",
                             _ => "NAME",
                         };
-                        self.err(Diagnostic::error("E0205", format!("`{kw}` needs a name"), d.keyword.span, "no name").with_help(format!("write `{ex}`")));
+                        self.err(
+                            Diagnostic::error(
+                                "E0205",
+                                format!("`{kw}` needs a name"),
+                                d.keyword.span,
+                                "no name",
+                            )
+                            .with_help(format!("write `{ex}`")),
+                        );
                         continue;
                     }
                     // Shape of the declaration: which of `= value`, `~ partner` and `{ body }` it takes.
@@ -295,29 +405,65 @@ impl Ctx {
                             "shape" => "shape NAME = sphere { radius = 1 mm }",
                             _ => "wall NAME = plane { point = (0, 0, 0) m, normal = (0, 0, 1), material = steel }",
                         };
-                        self.err(Diagnostic::error("E0205", format!("`{kw}` needs `= …`"), decl_span(d), "no value").with_help(format!("write `{ex}`")));
+                        self.err(
+                            Diagnostic::error(
+                                "E0205",
+                                format!("`{kw}` needs `= …`"),
+                                decl_span(d),
+                                "no value",
+                            )
+                            .with_help(format!("write `{ex}`")),
+                        );
                         continue;
                     }
                     if !want_value {
                         if let Some(v) = &d.value {
-                            self.err(Diagnostic::error("E0207", format!("`{kw}` takes no `= …`"), v.span(), "unexpected value"));
+                            self.err(Diagnostic::error(
+                                "E0207",
+                                format!("`{kw}` takes no `= …`"),
+                                v.span(),
+                                "unexpected value",
+                            ));
                         }
                     }
                     if want_body && d.body.is_none() {
-                        self.err(Diagnostic::error("E0205", format!("`{kw}` needs a body `{{ … }}`"), decl_span(d), "no body"));
+                        self.err(Diagnostic::error(
+                            "E0205",
+                            format!("`{kw}` needs a body `{{ … }}`"),
+                            decl_span(d),
+                            "no body",
+                        ));
                         continue;
                     }
                     if !want_body {
                         if let Some(b) = &d.body {
-                            self.err(Diagnostic::error("E0207", format!("`{kw}` takes no body here"), b.span, "unexpected body"));
+                            self.err(Diagnostic::error(
+                                "E0207",
+                                format!("`{kw}` takes no body here"),
+                                b.span,
+                                "unexpected body",
+                            ));
                         }
                     }
                     if want_partner != d.partner.is_some() {
                         let span = d.partner.as_ref().map(|p| p.span).unwrap_or(decl_span(d));
                         if want_partner {
-                            self.err(Diagnostic::error("E0205", "`pair` names two materials", span, "second material missing").with_help("write `pair glass ~ steel { … }`"));
+                            self.err(
+                                Diagnostic::error(
+                                    "E0205",
+                                    "`pair` names two materials",
+                                    span,
+                                    "second material missing",
+                                )
+                                .with_help("write `pair glass ~ steel { … }`"),
+                            );
                         } else {
-                            self.err(Diagnostic::error("E0207", format!("`~` is only for `pair`, not `{kw}`"), span, ""));
+                            self.err(Diagnostic::error(
+                                "E0207",
+                                format!("`~` is only for `pair`, not `{kw}`"),
+                                span,
+                                "",
+                            ));
                         }
                         continue;
                     }
@@ -326,20 +472,39 @@ impl Ctx {
                     }
                     if kw == "gravity" {
                         if let Some(n) = &d.name {
-                            self.err(Diagnostic::error("E0207", "`gravity` takes no name", n.span, "").with_help("write `gravity = (0, 0, -9.81) m/s^2`"));
+                            self.err(
+                                Diagnostic::error("E0207", "`gravity` takes no name", n.span, "")
+                                    .with_help("write `gravity = (0, 0, -9.81) m/s^2`"),
+                            );
                         }
                     }
                     // Names are unique within their kind; the singleton declarations are unique.
                     if matches!(kw, "case" | "gravity" | "domain" | "coupling") {
                         if let Some(prev) = singles.insert(kw, d.keyword.span) {
-                            self.err(Diagnostic::error("E0209", format!("a case has one `{kw}`"), decl_span(d), "second one").with_label(prev, "first one"));
+                            self.err(
+                                Diagnostic::error(
+                                    "E0209",
+                                    format!("a case has one `{kw}`"),
+                                    decl_span(d),
+                                    "second one",
+                                )
+                                .with_label(prev, "first one"),
+                            );
                             continue;
                         }
                     } else if let Some(n) = &d.name {
                         let ns = if kw == "pair" { "pair" } else { kw };
                         if kw != "pair" {
                             if let Some(prev) = seen.insert((ns, &n.name), n.span) {
-                                self.err(Diagnostic::error("E0202", format!("{kw} `{}` is declared twice", n.name), n.span, "second declaration").with_label(prev, "first declaration"));
+                                self.err(
+                                    Diagnostic::error(
+                                        "E0202",
+                                        format!("{kw} `{}` is declared twice", n.name),
+                                        n.span,
+                                        "second declaration",
+                                    )
+                                    .with_label(prev, "first declaration"),
+                                );
                                 continue;
                             }
                         }
@@ -365,29 +530,59 @@ impl Ctx {
         }
 
         // ---- parameters, with overrides
-        let mut penv = ParamEnv { params: HashMap::new(), diags: RefCell::new(vec![]), override_diags: RefCell::new(vec![]), extra: RefCell::new(HashMap::new()) };
+        let mut penv = ParamEnv {
+            params: HashMap::new(),
+            diags: RefCell::new(vec![]),
+            override_diags: RefCell::new(vec![]),
+            extra: RefCell::new(HashMap::new()),
+            depth: Default::default(),
+            too_deep: Default::default(),
+        };
         for d in &params {
             if let Some(n) = &d.name {
                 let expr = match &d.value {
                     Some(Value::Expr(e)) => Some(e),
                     Some(v) => {
-                        self.err(Diagnostic::error("E0207", "a parameter is a single value (a number, a tuple, a string or a name)", v.span(), ""));
+                        self.err(Diagnostic::error(
+                            "E0207",
+                            "a parameter is a single value (a number, a tuple, a string or a name)",
+                            v.span(),
+                            "",
+                        ));
                         None
                     }
                     None => None,
                 };
-                penv.params.insert(&n.name, Param { name: n, expr, value: RefCell::new(None), busy: RefCell::new(false), override_: None });
+                penv.params.insert(
+                    &n.name,
+                    Param {
+                        name: n,
+                        expr,
+                        value: RefCell::new(None),
+                        busy: RefCell::new(false),
+                        override_: None,
+                    },
+                );
             }
         }
         let mut override_diags = vec![];
         for (name, text) in &opts.overrides {
             let Some(p) = penv.params.get_mut(name.as_str()) else {
-                let known: Vec<String> = params.iter().filter_map(|d| d.name.as_ref().map(|n| n.name.clone())).collect();
+                let known: Vec<String> = params
+                    .iter()
+                    .filter_map(|d| d.name.as_ref().map(|n| n.name.clone()))
+                    .collect();
                 let hint = did_you_mean(name, known.iter().map(|s| s.as_str()));
                 let full = format!("{name}={text}");
                 override_diags.push((
                     full.clone(),
-                    Diagnostic::error("E0701", format!("`--set {name}`: the case has no parameter `{name}`"), Span::new(0, name.len()), "unknown parameter").with_help(match hint {
+                    Diagnostic::error(
+                        "E0701",
+                        format!("`--set {name}`: the case has no parameter `{name}`"),
+                        Span::new(0, name.len()),
+                        "unknown parameter",
+                    )
+                    .with_help(match hint {
                         Some(h) => format!("did you mean `{h}`?"),
                         None if known.is_empty() => "the case declares no parameters".to_string(),
                         None => format!("parameters: {}", known.join(", ")),
@@ -419,13 +614,28 @@ impl Ctx {
                 }
             }
         }
-        let failed_laws: BTreeSet<String> = laws.iter().filter(|(_, (_, s))| s.is_none()).map(|(n, _)| n.clone()).collect();
+        let failed_laws: BTreeSet<String> = laws
+            .iter()
+            .filter(|(_, (_, s))| s.is_none())
+            .map(|(n, _)| n.clone())
+            .collect();
         let find_law = |name: &str| -> Option<CheckedLaw> {
-            laws.get(name).map(|(l, _)| l.clone()).or_else(|| stdlib::find(name).map(|s| s.law.clone()))
+            laws.get(name)
+                .map(|(l, _)| l.clone())
+                .or_else(|| stdlib::find(name).map(|s| s.law.clone()))
         };
         let all_law_names = |kind: LawKind| -> Vec<String> {
-            let mut v: Vec<String> = laws.values().filter(|(l, _)| l.kind == kind).map(|(l, _)| l.name.clone()).collect();
-            v.extend(stdlib::laws().iter().filter(|s| s.law.kind == kind).map(|s| s.law.name.clone()));
+            let mut v: Vec<String> = laws
+                .values()
+                .filter(|(l, _)| l.kind == kind)
+                .map(|(l, _)| l.name.clone())
+                .collect();
+            v.extend(
+                stdlib::laws()
+                    .iter()
+                    .filter(|s| s.law.kind == kind)
+                    .map(|s| s.law.name.clone()),
+            );
             v.sort();
             v.dedup();
             v
@@ -434,14 +644,19 @@ impl Ctx {
 
         // ---- case, gravity
         if case_name.is_none() {
-            self.err(Diagnostic::error("E0208", "the case has no name", Span::new(0, 0), "").with_help("start the file with `case NAME`"));
+            self.err(
+                Diagnostic::error("E0208", "the case has no name", Span::new(0, 0), "")
+                    .with_help("start the file with `case NAME`"),
+            );
         }
         let mut g = [0.0; 3];
         if let Some(d) = gravity {
             if let Some(Value::Expr(e)) = &d.value {
                 match eval(e, &penv) {
                     Ok(v) => {
-                        if let Some(t) = to_tuple("gravity", "the case", &v, e.span, 3, ACCEL, &mut self.diags) {
+                        if let Some(t) =
+                            to_tuple("gravity", "the case", &v, e.span, 3, ACCEL, &mut self.diags)
+                        {
                             g = [t[0], t[1], t[2]];
                         }
                     }
@@ -456,13 +671,58 @@ impl Ctx {
         for m in &materials {
             let Some(body) = &m.item.body else { continue };
             let what = format!("material `{}`", m.name.name);
-            let f = Fields::new(body, &what, decl_span(m.item), &["density", "young", "poisson", "yield_stress"], &[], &mut self.diags);
-            let density = f.num("density", DENSITY, Bound::Excl(0.0), Bound::None, Some("2500 kg/m^3"), &penv, &mut self.diags);
-            let young = f.num("young", PRESSURE, Bound::Excl(0.0), Bound::None, Some("5 MPa"), &penv, &mut self.diags);
-            let poisson = f.num("poisson", ONE, Bound::Incl(0.0), Bound::Excl(0.5), Some("0.3"), &penv, &mut self.diags);
-            let yield_stress = f.num("yield_stress", PRESSURE, Bound::Excl(0.0), Bound::None, None, &penv, &mut self.diags);
+            let f = Fields::new(
+                body,
+                &what,
+                decl_span(m.item),
+                &["density", "young", "poisson", "yield_stress"],
+                &[],
+                &mut self.diags,
+            );
+            let density = f.num(
+                "density",
+                DENSITY,
+                Bound::Excl(0.0),
+                Bound::None,
+                Some("2500 kg/m^3"),
+                &penv,
+                &mut self.diags,
+            );
+            let young = f.num(
+                "young",
+                PRESSURE,
+                Bound::Excl(0.0),
+                Bound::None,
+                Some("5 MPa"),
+                &penv,
+                &mut self.diags,
+            );
+            let poisson = f.num(
+                "poisson",
+                ONE,
+                Bound::Incl(0.0),
+                Bound::Excl(0.5),
+                Some("0.3"),
+                &penv,
+                &mut self.diags,
+            );
+            let yield_stress = f.num(
+                "yield_stress",
+                PRESSURE,
+                Bound::Excl(0.0),
+                Bound::None,
+                None,
+                &penv,
+                &mut self.diags,
+            );
             mat_index.insert(m.name.name.clone(), mats.len());
-            mats.push(Material { name: m.name.name.clone(), density: density.unwrap_or(1.0), young: young.unwrap_or(1.0), poisson: poisson.unwrap_or(0.0), yield_stress });
+            mats.push(Material {
+                name: m.name.name.clone(),
+                density: density.unwrap_or(1.0),
+                young: young.unwrap_or(1.0),
+                poisson: poisson.unwrap_or(0.0),
+                yield_stress,
+            });
         }
         let mat_names: Vec<String> = materials.iter().map(|m| m.name.name.clone()).collect();
         let mut used_mats: BTreeSet<usize> = BTreeSet::new();
@@ -470,21 +730,38 @@ impl Ctx {
             match mat_index.get(&id.name) {
                 Some(i) => Some(*i),
                 None => {
-                    c.unknown_ref("material", id, &mat_names, &format!("material {} {{ density = …, young = …, poisson = … }}", id.name));
+                    c.unknown_ref(
+                        "material",
+                        id,
+                        &mat_names,
+                        &format!(
+                            "material {} {{ density = …, young = …, poisson = … }}",
+                            id.name
+                        ),
+                    );
                     None
                 }
             }
         };
 
         // ---- shapes
-        let shape_index: HashMap<String, usize> = shapes.iter().enumerate().map(|(i, s)| (s.name.name.clone(), i)).collect();
+        let shape_index: HashMap<String, usize> = shapes
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s.name.name.clone(), i))
+            .collect();
         let shape_names: Vec<String> = shapes.iter().map(|s| s.name.name.clone()).collect();
         let mut out_shapes: Vec<Shape> = vec![];
         let mut shape_radius: Vec<f64> = vec![];
         let mut shape_volume: Vec<f64> = vec![];
         for s in &shapes {
-            let (kind, r, vol) = self.shape(s, &shape_index, &shape_names, &shapes, &penv).unwrap_or((ShapeKind::Sphere { radius: 1.0 }, 1.0, 1.0));
-            out_shapes.push(Shape { name: s.name.name.clone(), kind });
+            let (kind, r, vol) = self
+                .shape(s, &shape_index, &shape_names, &shapes, &penv)
+                .unwrap_or((ShapeKind::Sphere { radius: 1.0 }, 0.0, 0.0)); // zero size: no follow-on placement errors;
+            out_shapes.push(Shape {
+                name: s.name.name.clone(),
+                kind,
+            });
             shape_radius.push(r);
             shape_volume.push(vol);
         }
@@ -500,7 +777,12 @@ impl Ctx {
         let mut used_shapes: BTreeSet<usize> = BTreeSet::new();
 
         // ---- domain
-        let mut dom = Domain { min: [0.0; 3], max: [1.0; 3], periodic: [false; 3], walls: None };
+        let mut dom = Domain {
+            min: [0.0; 3],
+            max: [1.0; 3],
+            periodic: [false; 3],
+            walls: None,
+        };
         match domain {
             None => self.err(Diagnostic::error("E0205", "the case has no domain", Span::new(0, 0), "").with_help("add `domain box { min = (0, 0, 0) mm, max = (60, 60, 300) mm, walls = glass }`")),
             Some(d) => {
@@ -553,7 +835,11 @@ impl Ctx {
         }
 
         // ---- walls
-        let wall_index: HashMap<String, usize> = walls.iter().enumerate().map(|(i, w)| (w.name.name.clone(), i)).collect();
+        let wall_index: HashMap<String, usize> = walls
+            .iter()
+            .enumerate()
+            .map(|(i, w)| (w.name.name.clone(), i))
+            .collect();
         let wall_names: Vec<String> = walls.iter().map(|w| w.name.name.clone()).collect();
         let mut out_walls: Vec<Wall> = vec![];
         let mut wall_mats: Vec<(usize, Span)> = vec![];
@@ -564,7 +850,17 @@ impl Ctx {
                 wall_mats.push((wall.material, span));
                 out_walls.push(wall);
             } else {
-                out_walls.push(Wall { name: w.name.name.clone(), kind: WallKind::Plane { point: [0.0; 3], normal: [0.0, 0.0, 1.0] }, material: 0, motion: None, moving_from_start: false, remove_at: None });
+                out_walls.push(Wall {
+                    name: w.name.name.clone(),
+                    kind: WallKind::Plane {
+                        point: [0.0; 3],
+                        normal: [0.0, 0.0, 1.0],
+                    },
+                    material: 0,
+                    motion: None,
+                    moving_from_start: false,
+                    remove_at: None,
+                });
             }
         }
         if let (Some(m), Some(d)) = (dom.walls, domain) {
@@ -576,17 +872,41 @@ impl Ctx {
         let mut group_mats: Vec<(usize, Span)> = vec![];
         let mut total: u64 = 0;
         for gdecl in &groups {
-            let Some(body) = &gdecl.item.body else { continue };
+            let Some(body) = &gdecl.item.body else {
+                continue;
+            };
             let what = format!("particles `{}`", gdecl.name.name);
-            let f = Fields::new(body, &what, decl_span(gdecl.item), &["shape", "material", "velocity", "angular_velocity", "orientation"], &["lattice", "random", "pour", "file"], &mut self.diags);
-            let shape = f.name("shape", Some("bead"), &mut self.diags).and_then(|id| match shape_index.get(&id.name) {
-                Some(i) => Some(*i),
-                None => {
-                    self.unknown_ref("shape", &id, &shape_names, &format!("shape {} = sphere {{ radius = 1 mm }}", id.name));
-                    None
-                }
-            });
-            let material = f.name("material", Some("glass"), &mut self.diags).and_then(|id| lookup_mat(self, &id));
+            let f = Fields::new(
+                body,
+                &what,
+                decl_span(gdecl.item),
+                &[
+                    "shape",
+                    "material",
+                    "velocity",
+                    "angular_velocity",
+                    "orientation",
+                ],
+                &["lattice", "random", "pour", "file"],
+                &mut self.diags,
+            );
+            let shape = f
+                .name("shape", Some("bead"), &mut self.diags)
+                .and_then(|id| match shape_index.get(&id.name) {
+                    Some(i) => Some(*i),
+                    None => {
+                        self.unknown_ref(
+                            "shape",
+                            &id,
+                            &shape_names,
+                            &format!("shape {} = sphere {{ radius = 1 mm }}", id.name),
+                        );
+                        None
+                    }
+                });
+            let material = f
+                .name("material", Some("glass"), &mut self.diags)
+                .and_then(|id| lookup_mat(self, &id));
             if let Some(s) = shape {
                 used_shapes.insert(s);
                 if let ShapeKind::ClumpOf { base, .. } = out_shapes[s].kind {
@@ -604,32 +924,72 @@ impl Ctx {
             let angular_velocity = self.vector_init(&f, "angular_velocity", FREQ, &penv);
             let orientation = self.orientation(&f, &penv);
             if let (Some(shape), Some(material), Some(placement)) = (shape, material, placement) {
-                out_groups.push(Group { name: gdecl.name.name.clone(), shape, material, placement, velocity, angular_velocity, orientation });
+                out_groups.push(Group {
+                    name: gdecl.name.name.clone(),
+                    shape,
+                    material,
+                    placement,
+                    velocity,
+                    angular_velocity,
+                    orientation,
+                });
             }
         }
         if total > MAX_PARTICLES {
-            let span = groups.first().map(|g| decl_span(g.item)).unwrap_or_default();
-            self.err(Diagnostic::error("E0302", format!("the case asks for {} particles, more than the limit of {}", fmt_num(total as f64), fmt_num(MAX_PARTICLES as f64)), span, "too many")
-                .with_help("at ~200 bytes a particle this would not fit in memory; reduce the counts"));
+            let span = groups
+                .first()
+                .map(|g| decl_span(g.item))
+                .unwrap_or_default();
+            self.err(
+                Diagnostic::error(
+                    "E0302",
+                    format!(
+                        "the case asks for {} particles, more than the limit of {}",
+                        fmt_num(total as f64),
+                        fmt_num(MAX_PARTICLES as f64)
+                    ),
+                    span,
+                    "too many",
+                )
+                .with_help(
+                    "at ~200 bytes a particle this would not fit in memory; reduce the counts",
+                ),
+            );
         }
         if groups.is_empty() {
-            self.err(Diagnostic::warning("W0004", "the case declares no particles", Span::new(0, 0), "").with_help("add `particles NAME { shape = …, material = …, lattice { … } }`"));
+            self.err(
+                Diagnostic::warning(
+                    "W0004",
+                    "the case declares no particles",
+                    Span::new(0, 0),
+                    "",
+                )
+                .with_help("add `particles NAME { shape = …, material = …, lattice { … } }`"),
+            );
         }
 
         // ---- interactions
         let mut inter: Vec<Interaction> = vec![];
         let mut pair_seen: HashMap<(usize, usize), Span> = HashMap::new();
         for d in &pairs {
-            let (Some(a), Some(b), Some(body)) = (&d.name, &d.partner, &d.body) else { continue };
+            let (Some(a), Some(b), Some(body)) = (&d.name, &d.partner, &d.body) else {
+                continue;
+            };
             let ma = lookup_mat(self, a);
             let mb = lookup_mat(self, b);
             let what = format!("pair `{} ~ {}`", a.name, b.name);
             let pspan = d.keyword.span.to(b.span);
             // Which law, to know which fields it takes.
-            let law_id = body.fields().find(|f| f.key.name == "law").and_then(|f| match &f.value {
-                Value::Expr(Expr { kind: ExprKind::Var(id), .. }) => Some(id.clone()),
-                _ => None,
-            });
+            let law_id = body
+                .fields()
+                .find(|f| f.key.name == "law")
+                .and_then(|f| match &f.value {
+                    Value::Expr(Expr {
+                        kind: ExprKind::Var(id),
+                        ..
+                    }) => Some(id.clone()),
+                    _ => None,
+                });
             let law = law_id.as_ref().and_then(|id| {
                 if failed_laws.contains(&id.name) {
                     return None;
@@ -637,34 +997,72 @@ impl Ctx {
                 match find_law(&id.name) {
                     Some(l) if l.kind == LawKind::Contact => Some(l),
                     Some(l) => {
-                        self.err(Diagnostic::error("E0403", format!("`{}` is a {} law; a pair needs a contact law", id.name, l.kind.name()), id.span, format!("{} law", l.kind.name()))
-                            .with_help(format!("contact laws: {}", all_law_names(LawKind::Contact).join(", "))));
+                        self.err(
+                            Diagnostic::error(
+                                "E0403",
+                                format!(
+                                    "`{}` is a {} law; a pair needs a contact law",
+                                    id.name,
+                                    l.kind.name()
+                                ),
+                                id.span,
+                                format!("{} law", l.kind.name()),
+                            )
+                            .with_help(format!(
+                                "contact laws: {}",
+                                all_law_names(LawKind::Contact).join(", ")
+                            )),
+                        );
                         None
                     }
                     None => {
                         let known = all_law_names(LawKind::Contact);
                         let hint = did_you_mean(&id.name, known.iter().map(|s| s.as_str()));
-                        self.err(Diagnostic::error("E0203", format!("unknown contact law `{}`", id.name), id.span, "no law of this name").with_help(match hint {
-                            Some(h) => format!("did you mean `{h}`?"),
-                            None => format!("contact laws: {}; or declare `law {} for contact {{ … }}`", known.join(", "), id.name),
-                        }));
+                        self.err(
+                            Diagnostic::error(
+                                "E0203",
+                                format!("unknown contact law `{}`", id.name),
+                                id.span,
+                                "no law of this name",
+                            )
+                            .with_help(match hint {
+                                Some(h) => format!("did you mean `{h}`?"),
+                                None => format!(
+                                    "contact laws: {}; or declare `law {} for contact {{ … }}`",
+                                    known.join(", "),
+                                    id.name
+                                ),
+                            }),
+                        );
                         None
                     }
                 }
             });
             let mut allowed: Vec<&str> = vec!["law"];
             allowed.extend(PAIR_PARAMS.iter().map(|p| p.name));
-            let law_params: Vec<String> = law.as_ref().map(|l| l.params.iter().map(|p| p.name.clone()).collect()).unwrap_or_default();
+            let law_params: Vec<String> = law
+                .as_ref()
+                .map(|l| l.params.iter().map(|p| p.name.clone()).collect())
+                .unwrap_or_default();
             allowed.extend(law_params.iter().map(|s| s.as_str()));
             // Without a known law we cannot tell its own parameters from typos.
             let f = if law.is_some() {
                 Fields::new(body, &what, pspan, &allowed, &[], &mut self.diags)
             } else {
-                Fields { body, what: what.clone(), owner: pspan }
+                Fields {
+                    body,
+                    what: what.clone(),
+                    owner: pspan,
+                }
             };
             if law_id.is_none() {
                 if body.fields().any(|f| f.key.name == "law") {
-                    self.err(Diagnostic::error("E0207", format!("`law` of {what} must be a law name"), f.get("law").map(|f| f.value.span()).unwrap_or(pspan), ""));
+                    self.err(Diagnostic::error(
+                        "E0207",
+                        format!("`law` of {what} must be a law name"),
+                        f.get("law").map(|f| f.value.span()).unwrap_or(pspan),
+                        "",
+                    ));
                 } else {
                     f.missing("law", "hertz_mindlin", &mut self.diags);
                 }
@@ -688,11 +1086,24 @@ impl Ctx {
                         "rolling_friction" => "0.01",
                         _ => "0.1 J/m^2",
                     };
-                    let v = f.num(p.name, dim, lo, hi, if needed { Some(example) } else { None }, &penv, &mut self.diags);
+                    let v = f.num(
+                        p.name,
+                        dim,
+                        lo,
+                        hi,
+                        if needed { Some(example) } else { None },
+                        &penv,
+                        &mut self.diags,
+                    );
                     if let Some(v) = v {
                         if !needed {
                             if let Some(fl) = f.get(p.name) {
-                                self.err(Diagnostic::warning("W0003", format!("law `{}` does not use `{}`", l.name, p.name), fl.key.span, "ignored"));
+                                self.err(Diagnostic::warning(
+                                    "W0003",
+                                    format!("law `{}` does not use `{}`", l.name, p.name),
+                                    fl.key.span,
+                                    "ignored",
+                                ));
                             }
                         }
                         ps.push((p.name.to_string(), v));
@@ -703,7 +1114,19 @@ impl Ctx {
                         crate::laws::Ty::Scalar(d) => d,
                         _ => ONE,
                     };
-                    let v = f.num(&p.name, dim, Bound::None, Bound::None, if p.default.is_none() { Some("…") } else { None }, &penv, &mut self.diags);
+                    let v = f.num(
+                        &p.name,
+                        dim,
+                        Bound::None,
+                        Bound::None,
+                        if p.default.is_none() {
+                            Some("…")
+                        } else {
+                            None
+                        },
+                        &penv,
+                        &mut self.diags,
+                    );
                     if let Some(v) = v.or(p.default) {
                         ps.push((p.name.clone(), v));
                     }
@@ -712,11 +1135,26 @@ impl Ctx {
             if let (Some(ma), Some(mb)) = (ma, mb) {
                 let key = (ma.min(mb), ma.max(mb));
                 if let Some(prev) = pair_seen.insert(key, pspan) {
-                    self.err(Diagnostic::error("E0202", format!("the interaction of `{}` and `{}` is declared twice", a.name, b.name), pspan, "second declaration").with_label(prev, "first declaration"));
+                    self.err(
+                        Diagnostic::error(
+                            "E0202",
+                            format!(
+                                "the interaction of `{}` and `{}` is declared twice",
+                                a.name, b.name
+                            ),
+                            pspan,
+                            "second declaration",
+                        )
+                        .with_label(prev, "first declaration"),
+                    );
                     continue;
                 }
                 if let Some(l) = &law {
-                    inter.push(Interaction { materials: [ma, mb], law: l.name.clone(), params: ps });
+                    inter.push(Interaction {
+                        materials: [ma, mb],
+                        law: l.name.clone(),
+                        params: ps,
+                    });
                 }
             }
         }
@@ -727,10 +1165,14 @@ impl Ctx {
             let mut needed: BTreeMap<(usize, usize), (Span, Span)> = BTreeMap::new();
             for (i, (a, sa)) in group_mats.iter().enumerate() {
                 for (b, sb) in group_mats.iter().skip(i) {
-                    needed.entry(((*a).min(*b), (*a).max(*b))).or_insert((*sa, *sb));
+                    needed
+                        .entry(((*a).min(*b), (*a).max(*b)))
+                        .or_insert((*sa, *sb));
                 }
                 for (b, sb) in &wall_mats {
-                    needed.entry(((*a).min(*b), (*a).max(*b))).or_insert((*sa, *sb));
+                    needed
+                        .entry(((*a).min(*b), (*a).max(*b)))
+                        .or_insert((*sa, *sb));
                 }
             }
             for ((a, b), (sa, sb)) in needed {
@@ -751,7 +1193,12 @@ impl Ctx {
         let fluid_names: Vec<String> = fluids.iter().map(|f| f.name.name.clone()).collect();
         for (i, fl) in fluids.iter().enumerate() {
             if i > 0 {
-                self.err(Diagnostic::error("E0209", "a case has one fluid", fl.name.span, "second fluid"));
+                self.err(Diagnostic::error(
+                    "E0209",
+                    "a case has one fluid",
+                    fl.name.span,
+                    "second fluid",
+                ));
                 continue;
             }
             out_fluid = self.fluid(fl, &penv);
@@ -764,10 +1211,26 @@ impl Ctx {
                 }
             }
             if let Some(body) = &d.body {
-                let f = Fields::new(body, "the coupling", decl_span(d), &["fluid", "form", "porosity", "drag", "lift", "fluid_dt"], &[], &mut self.diags);
-                if let Some(id) = f.name("fluid", Some(fluid_names.first().map(|s| s.as_str()).unwrap_or("air")), &mut self.diags) {
+                let f = Fields::new(
+                    body,
+                    "the coupling",
+                    decl_span(d),
+                    &["fluid", "form", "porosity", "drag", "lift", "fluid_dt"],
+                    &[],
+                    &mut self.diags,
+                );
+                if let Some(id) = f.name(
+                    "fluid",
+                    Some(fluid_names.first().map(|s| s.as_str()).unwrap_or("air")),
+                    &mut self.diags,
+                ) {
                     if !fluid_names.contains(&id.name) {
-                        self.unknown_ref("fluid", &id, &fluid_names, &format!("fluid {} {{ … }}", id.name));
+                        self.unknown_ref(
+                            "fluid",
+                            &id,
+                            &fluid_names,
+                            &format!("fluid {} {{ … }}", id.name),
+                        );
                     }
                 }
                 let form = match f.name("form", None, &mut self.diags) {
@@ -776,7 +1239,17 @@ impl Ctx {
                         "model_a" => Some(CouplingForm::ModelA),
                         "model_b" => Some(CouplingForm::ModelB),
                         _ => {
-                            self.err(Diagnostic::error("E0207", format!("unknown coupling form `{}`", id.name), id.span, "").with_help("`form = model_a` or `form = model_b` (Zhou et al. 2010)"));
+                            self.err(
+                                Diagnostic::error(
+                                    "E0207",
+                                    format!("unknown coupling form `{}`", id.name),
+                                    id.span,
+                                    "",
+                                )
+                                .with_help(
+                                    "`form = model_a` or `form = model_b` (Zhou et al. 2010)",
+                                ),
+                            );
                             None
                         }
                     },
@@ -788,52 +1261,85 @@ impl Ctx {
                         "divided" => Some(PorosityMethod::Divided),
                         "smoothed" => Some(PorosityMethod::Smoothed),
                         _ => {
-                            self.err(Diagnostic::error("E0207", format!("unknown porosity method `{}`", id.name), id.span, "").with_help("`centre`, `divided` or `smoothed`"));
+                            self.err(
+                                Diagnostic::error(
+                                    "E0207",
+                                    format!("unknown porosity method `{}`", id.name),
+                                    id.span,
+                                    "",
+                                )
+                                .with_help("`centre`, `divided` or `smoothed`"),
+                            );
                             None
                         }
                     },
                 };
-                let mut law_of = |c: &mut Ctx, key: &str, kind: LawKind, req: Option<&str>| -> Option<String> {
-                    let id = f.name(key, req, &mut c.diags)?;
-                    if failed_laws.contains(&id.name) {
-                        return None;
-                    }
-                    match find_law(&id.name) {
-                        Some(l) if l.kind == kind => {
-                            used_laws.insert(l.name.clone());
-                            Some(l.name)
+                let mut law_of =
+                    |c: &mut Ctx, key: &str, kind: LawKind, req: Option<&str>| -> Option<String> {
+                        let id = f.name(key, req, &mut c.diags)?;
+                        if failed_laws.contains(&id.name) {
+                            return None;
                         }
-                        Some(l) => {
-                            c.err(Diagnostic::error("E0403", format!("`{}` is a {} law; `{key}` needs a {} law", id.name, l.kind.name(), kind.name()), id.span, ""));
-                            None
+                        match find_law(&id.name) {
+                            Some(l) if l.kind == kind => {
+                                used_laws.insert(l.name.clone());
+                                Some(l.name)
+                            }
+                            Some(l) => {
+                                c.err(Diagnostic::error(
+                                    "E0403",
+                                    format!(
+                                        "`{}` is a {} law; `{key}` needs a {} law",
+                                        id.name,
+                                        l.kind.name(),
+                                        kind.name()
+                                    ),
+                                    id.span,
+                                    "",
+                                ));
+                                None
+                            }
+                            None => {
+                                let known = all_law_names(kind);
+                                let hint = did_you_mean(&id.name, known.iter().map(|s| s.as_str()));
+                                c.err(
+                                    Diagnostic::error(
+                                        "E0203",
+                                        format!("unknown {} law `{}`", kind.name(), id.name),
+                                        id.span,
+                                        "no law of this name",
+                                    )
+                                    .with_help(match hint {
+                                        Some(h) => format!("did you mean `{h}`?"),
+                                        None => {
+                                            format!("{} laws: {}", kind.name(), known.join(", "))
+                                        }
+                                    }),
+                                );
+                                None
+                            }
                         }
-                        None => {
-                            let known = all_law_names(kind);
-                            let hint = did_you_mean(&id.name, known.iter().map(|s| s.as_str()));
-                            c.err(Diagnostic::error("E0203", format!("unknown {} law `{}`", kind.name(), id.name), id.span, "no law of this name").with_help(match hint {
-                                Some(h) => format!("did you mean `{h}`?"),
-                                None => format!("{} laws: {}", kind.name(), known.join(", ")),
-                            }));
-                            None
-                        }
-                    }
-                };
+                    };
                 let drag = law_of(self, "drag", LawKind::Drag, Some("di_felice"));
                 let lift = law_of(self, "lift", LawKind::Lift, None);
                 // `dt` in `fluid_dt = 50 * dt` is the particle time step.
-                let sched_dt = schedule.and_then(|s| s.stmts.iter().find_map(|st| match st {
-                    SchedStmt::Dt { value, .. } => Some(value),
-                    _ => None,
-                }));
+                let sched_dt = schedule.and_then(|s| {
+                    s.stmts.iter().find_map(|st| match st {
+                        SchedStmt::Dt { value, .. } => Some(value),
+                        _ => None,
+                    })
+                });
                 let dt_val = sched_dt.and_then(|e| match eval(e, &penv) {
                     Ok(CVal::Num(x, d)) if d == TIME => Some(x),
                     _ => None,
                 });
                 let had_dt = penv.params.contains_key("dt");
                 if !had_dt {
-                    penv.extra.borrow_mut().insert("dt".into(), CVal::Num(dt_val.unwrap_or(1.0), TIME));
+                    penv.extra
+                        .borrow_mut()
+                        .insert("dt".into(), CVal::Num(dt_val.unwrap_or(1.0), TIME));
                 }
-                let unit_dt = if had_dt { dt_val.unwrap_or(1.0) } else { dt_val.unwrap_or(1.0) };
+                let unit_dt = dt_val.unwrap_or(1.0);
                 let fluid_steps = f.num("fluid_dt", TIME, Bound::Excl(0.0), Bound::None, Some("50 * dt"), &penv, &mut self.diags).and_then(|x| {
                     let n = x / unit_dt;
                     let span = f.get("fluid_dt").map(|f| f.value.span()).unwrap_or(d.span);
@@ -848,12 +1354,28 @@ impl Ctx {
                     }
                 });
                 penv.extra.borrow_mut().remove("dt");
-                if let (Some(form), Some(porosity), Some(drag), Some(fluid_steps)) = (form, porosity, drag, fluid_steps) {
-                    out_coupling = Some(Coupling { form, porosity, drag, lift, fluid_steps });
+                if let (Some(form), Some(porosity), Some(drag), Some(fluid_steps)) =
+                    (form, porosity, drag, fluid_steps)
+                {
+                    out_coupling = Some(Coupling {
+                        form,
+                        porosity,
+                        drag,
+                        lift,
+                        fluid_steps,
+                    });
                 }
             }
             if fluids.is_empty() {
-                self.err(Diagnostic::error("E0205", "a coupling needs a fluid", decl_span(d), "no fluid declared").with_help("declare `fluid air { density = …, viscosity = …, cells = (…) }`"));
+                self.err(
+                    Diagnostic::error(
+                        "E0205",
+                        "a coupling needs a fluid",
+                        decl_span(d),
+                        "no fluid declared",
+                    )
+                    .with_help("declare `fluid air { density = …, viscosity = …, cells = (…) }`"),
+                );
             }
         }
 
@@ -868,17 +1390,35 @@ impl Ctx {
         // ---- unused things
         for (i, m) in materials.iter().enumerate() {
             if !used_mats.contains(&i) {
-                self.err(Diagnostic::warning("W0001", format!("material `{}` is never used", m.name.name), m.name.span, "unused"));
+                self.err(Diagnostic::warning(
+                    "W0001",
+                    format!("material `{}` is never used", m.name.name),
+                    m.name.span,
+                    "unused",
+                ));
             }
         }
         for (i, s) in shapes.iter().enumerate() {
             if !used_shapes.contains(&i) {
-                self.err(Diagnostic::warning("W0001", format!("shape `{}` is never used", s.name.name), s.name.span, "unused"));
+                self.err(Diagnostic::warning(
+                    "W0001",
+                    format!("shape `{}` is never used", s.name.name),
+                    s.name.span,
+                    "unused",
+                ));
             }
         }
         for l in &user_laws {
             if !used_laws.contains(&l.name.name) && !failed_laws.contains(&l.name.name) {
-                self.err(Diagnostic::warning("W0001", format!("law `{}` is never used", l.name.name), l.name.span, "unused").with_help("name it in a pair (`law = …`) or the coupling"));
+                self.err(
+                    Diagnostic::warning(
+                        "W0001",
+                        format!("law `{}` is never used", l.name.name),
+                        l.name.span,
+                        "unused",
+                    )
+                    .with_help("name it in a pair (`law = …`) or the coupling"),
+                );
             }
         }
 
@@ -908,51 +1448,140 @@ impl Ctx {
         } else {
             None
         };
-        Checked { scene, laws: laws_used, diagnostics: std::mem::take(&mut self.diags), override_diagnostics: override_diags }
+        Checked {
+            scene,
+            laws: laws_used,
+            diagnostics: std::mem::take(&mut self.diags),
+            override_diagnostics: override_diags,
+        }
     }
 
     /// Lowers a shape: its kind, bounding radius and volume.
-    fn shape(&mut self, s: &Named<&Decl>, index: &HashMap<String, usize>, names: &[String], all: &[Named<&Decl>], env: &dyn Env) -> Option<(ShapeKind, f64, f64)> {
+    fn shape(
+        &mut self,
+        s: &Named<&Decl>,
+        index: &HashMap<String, usize>,
+        names: &[String],
+        all: &[Named<&Decl>],
+        env: &dyn Env,
+    ) -> Option<(ShapeKind, f64, f64)> {
         let what = format!("shape `{}`", s.name.name);
         let owner = decl_span(s.item);
         match s.item.value.as_ref()? {
             Value::Ctor(kind, body, _) => match kind.name.as_str() {
                 "sphere" => {
                     let f = Fields::new(body, &what, owner, &["radius"], &[], &mut self.diags);
-                    let r = f.num("radius", LENGTH, Bound::Excl(0.0), Bound::None, Some("1 mm"), env, &mut self.diags)?;
-                    Some((ShapeKind::Sphere { radius: r }, r, 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)))
+                    let r = f.num(
+                        "radius",
+                        LENGTH,
+                        Bound::Excl(0.0),
+                        Bound::None,
+                        Some("1 mm"),
+                        env,
+                        &mut self.diags,
+                    )?;
+                    Some((
+                        ShapeKind::Sphere { radius: r },
+                        r,
+                        4.0 / 3.0 * std::f64::consts::PI * r.powi(3),
+                    ))
                 }
                 "clump" => {
                     let f = Fields::new(body, &what, owner, &[], &["sphere"], &mut self.diags);
                     let mut spheres = vec![];
                     for b in f.blocks("sphere") {
-                        let sf = Fields::new(&b.body, format!("a sphere of {what}"), b.kind.span, &["center", "radius"], &[], &mut self.diags);
-                        let c = sf.vec3("center", LENGTH, None, env, &mut self.diags).unwrap_or([0.0; 3]);
-                        if let Some(r) = sf.num("radius", LENGTH, Bound::Excl(0.0), Bound::None, Some("0.5 mm"), env, &mut self.diags) {
-                            spheres.push(ClumpSphere { center: c, radius: r });
+                        let sf = Fields::new(
+                            &b.body,
+                            format!("a sphere of {what}"),
+                            b.kind.span,
+                            &["center", "radius"],
+                            &[],
+                            &mut self.diags,
+                        );
+                        let c = sf
+                            .vec3("center", LENGTH, None, env, &mut self.diags)
+                            .unwrap_or([0.0; 3]);
+                        if let Some(r) = sf.num(
+                            "radius",
+                            LENGTH,
+                            Bound::Excl(0.0),
+                            Bound::None,
+                            Some("0.5 mm"),
+                            env,
+                            &mut self.diags,
+                        ) {
+                            spheres.push(ClumpSphere {
+                                center: c,
+                                radius: r,
+                            });
                         }
                     }
                     if spheres.is_empty() {
-                        self.err(Diagnostic::error("E0205", format!("{what} has no spheres"), kind.span, "empty clump").with_help("add `sphere { center = (0, 0, 0) mm, radius = 0.5 mm }`"));
+                        self.err(
+                            Diagnostic::error(
+                                "E0205",
+                                format!("{what} has no spheres"),
+                                kind.span,
+                                "empty clump",
+                            )
+                            .with_help("add `sphere { center = (0, 0, 0) mm, radius = 0.5 mm }`"),
+                        );
                         return None;
                     }
                     if spheres.len() > MAX_CLUMP_SPHERES {
-                        self.err(Diagnostic::error("E0302", format!("{what} has {} spheres, more than {MAX_CLUMP_SPHERES}", spheres.len()), kind.span, ""));
+                        self.err(Diagnostic::error(
+                            "E0302",
+                            format!(
+                                "{what} has {} spheres, more than {MAX_CLUMP_SPHERES}",
+                                spheres.len()
+                            ),
+                            kind.span,
+                            "",
+                        ));
                         return None;
                     }
-                    let r = spheres.iter().map(|s| norm(s.center) + s.radius).fold(0.0, f64::max);
-                    let v = spheres.iter().map(|s| 4.0 / 3.0 * std::f64::consts::PI * s.radius.powi(3)).sum();
+                    let r = spheres
+                        .iter()
+                        .map(|s| norm(s.center) + s.radius)
+                        .fold(0.0, f64::max);
+                    let v = spheres
+                        .iter()
+                        .map(|s| 4.0 / 3.0 * std::f64::consts::PI * s.radius.powi(3))
+                        .sum();
                     Some((ShapeKind::Clump { spheres }, r, v))
                 }
                 "ellipsoid" => {
                     let f = Fields::new(body, &what, owner, &["semi_axes"], &[], &mut self.diags);
-                    let a = f.vec3("semi_axes", LENGTH, Some("(2, 1, 1) mm"), env, &mut self.diags)?;
+                    let a = f.vec3(
+                        "semi_axes",
+                        LENGTH,
+                        Some("(2, 1, 1) mm"),
+                        env,
+                        &mut self.diags,
+                    )?;
                     self.positive3("semi_axes", &a, &f)?;
-                    Some((ShapeKind::Ellipsoid { semi_axes: a }, a[0].max(a[1]).max(a[2]), 4.0 / 3.0 * std::f64::consts::PI * a[0] * a[1] * a[2]))
+                    Some((
+                        ShapeKind::Ellipsoid { semi_axes: a },
+                        a[0].max(a[1]).max(a[2]),
+                        4.0 / 3.0 * std::f64::consts::PI * a[0] * a[1] * a[2],
+                    ))
                 }
                 "superquadric" => {
-                    let f = Fields::new(body, &what, owner, &["semi_axes", "blockiness"], &[], &mut self.diags);
-                    let a = f.vec3("semi_axes", LENGTH, Some("(2, 1.5, 1) mm"), env, &mut self.diags);
+                    let f = Fields::new(
+                        body,
+                        &what,
+                        owner,
+                        &["semi_axes", "blockiness"],
+                        &[],
+                        &mut self.diags,
+                    );
+                    let a = f.vec3(
+                        "semi_axes",
+                        LENGTH,
+                        Some("(2, 1.5, 1) mm"),
+                        env,
+                        &mut self.diags,
+                    );
                     let n = f.tuple("blockiness", 2, ONE, Some("(4, 4)"), env, &mut self.diags);
                     let (a, n) = (a?, n?);
                     self.positive3("semi_axes", &a, &f)?;
@@ -962,22 +1591,49 @@ impl Ctx {
                         return None;
                     }
                     let r = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
-                    Some((ShapeKind::Superquadric { semi_axes: a, blockiness: [n[0], n[1]] }, r, 4.0 / 3.0 * std::f64::consts::PI * a[0] * a[1] * a[2]))
+                    Some((
+                        ShapeKind::Superquadric {
+                            semi_axes: a,
+                            blockiness: [n[0], n[1]],
+                        },
+                        r,
+                        4.0 / 3.0 * std::f64::consts::PI * a[0] * a[1] * a[2],
+                    ))
                 }
                 "polyhedron" => {
-                    let f = Fields::new(body, &what, owner, &["vertices", "mesh", "scale"], &[], &mut self.diags);
+                    let f = Fields::new(
+                        body,
+                        &what,
+                        owner,
+                        &["vertices", "mesh", "scale"],
+                        &[],
+                        &mut self.diags,
+                    );
                     let mut verts: Vec<[f64; 3]> = vec![];
                     if let Some(fv) = f.get("vertices") {
                         match &fv.value {
                             Value::List(items, _) => {
                                 for it in items {
                                     let Value::Expr(e) = it else {
-                                        self.err(Diagnostic::error("E0207", "a vertex is a point `(x, y, z) mm`", it.span(), ""));
+                                        self.err(Diagnostic::error(
+                                            "E0207",
+                                            "a vertex is a point `(x, y, z) mm`",
+                                            it.span(),
+                                            "",
+                                        ));
                                         continue;
                                     };
                                     match eval(e, env) {
                                         Ok(v) => {
-                                            if let Some(t) = to_tuple("vertices", &what, &v, e.span, 3, LENGTH, &mut self.diags) {
+                                            if let Some(t) = to_tuple(
+                                                "vertices",
+                                                &what,
+                                                &v,
+                                                e.span,
+                                                3,
+                                                LENGTH,
+                                                &mut self.diags,
+                                            ) {
                                                 verts.push([t[0], t[1], t[2]]);
                                             }
                                         }
@@ -985,41 +1641,93 @@ impl Ctx {
                                     }
                                 }
                                 if verts.len() < 4 {
-                                    self.err(Diagnostic::error("E0301", format!("a polyhedron needs at least 4 vertices, not {}", verts.len()), fv.value.span(), ""));
+                                    self.err(Diagnostic::error(
+                                        "E0301",
+                                        format!(
+                                            "a polyhedron needs at least 4 vertices, not {}",
+                                            verts.len()
+                                        ),
+                                        fv.value.span(),
+                                        "",
+                                    ));
                                     return None;
                                 }
                             }
                             v => {
-                                self.err(Diagnostic::error("E0207", "`vertices` is a list of points", v.span(), "").with_help("write `vertices = [(0, 0, 0) mm, (1, 0, 0) mm, …]`"));
+                                self.err(
+                                    Diagnostic::error(
+                                        "E0207",
+                                        "`vertices` is a list of points",
+                                        v.span(),
+                                        "",
+                                    )
+                                    .with_help(
+                                        "write `vertices = [(0, 0, 0) mm, (1, 0, 0) mm, …]`",
+                                    ),
+                                );
                                 return None;
                             }
                         }
                     }
                     let mesh = f.string("mesh", None, env, &mut self.diags);
-                    let scale = f.num("scale", ONE, Bound::Excl(0.0), Bound::None, None, env, &mut self.diags).unwrap_or(1.0);
+                    let scale = f
+                        .num(
+                            "scale",
+                            ONE,
+                            Bound::Excl(0.0),
+                            Bound::None,
+                            None,
+                            env,
+                            &mut self.diags,
+                        )
+                        .unwrap_or(1.0);
                     match (&mesh, verts.is_empty()) {
                         (Some((p, span)), true) => {
                             self.file_exists(p, *span, "mesh file");
                             match read_stl_vertices(&self.resolve_path(p)) {
-                                Ok(v) if v.len() >= 4 => verts = v.into_iter().map(|x| [x[0] * scale, x[1] * scale, x[2] * scale]).collect(),
+                                Ok(v) if v.len() >= 4 => {
+                                    verts = v
+                                        .into_iter()
+                                        .map(|x| [x[0] * scale, x[1] * scale, x[2] * scale])
+                                        .collect()
+                                }
                                 Ok(_) => {
-                                    self.err(Diagnostic::error("E0306", format!("mesh `{p}` has fewer than 4 vertices"), *span, ""));
+                                    self.err(Diagnostic::error(
+                                        "E0306",
+                                        format!("mesh `{p}` has fewer than 4 vertices"),
+                                        *span,
+                                        "",
+                                    ));
                                     return None;
                                 }
                                 Err(e) => {
                                     if self.resolve_path(p).is_file() {
-                                        self.err(Diagnostic::error("E0306", format!("cannot read mesh `{p}`: {e}"), *span, "unreadable STL"));
+                                        self.err(Diagnostic::error(
+                                            "E0306",
+                                            format!("cannot read mesh `{p}`: {e}"),
+                                            *span,
+                                            "unreadable STL",
+                                        ));
                                     }
                                     return None;
                                 }
                             }
                         }
                         (Some((_, span)), false) => {
-                            self.err(Diagnostic::error("E0207", "give a polyhedron either `vertices` or `mesh`, not both", *span, ""));
+                            self.err(Diagnostic::error(
+                                "E0207",
+                                "give a polyhedron either `vertices` or `mesh`, not both",
+                                *span,
+                                "",
+                            ));
                             return None;
                         }
                         (None, true) => {
-                            f.missing("vertices", "[(0, 0, 0) mm, (1, 0, 0) mm, (0, 1, 0) mm, (0, 0, 1) mm]", &mut self.diags);
+                            f.missing(
+                                "vertices",
+                                "[(0, 0, 0) mm, (1, 0, 0) mm, (0, 1, 0) mm, (0, 0, 1) mm]",
+                                &mut self.diags,
+                            );
                             return None;
                         }
                         (None, false) => {}
@@ -1027,8 +1735,15 @@ impl Ctx {
                     // Centre the bounding radius on the vertex centroid.
                     let n = verts.len() as f64;
                     let c = [0, 1, 2].map(|i| verts.iter().map(|v| v[i]).sum::<f64>() / n);
-                    let r = verts.iter().map(|v| norm([v[0] - c[0], v[1] - c[1], v[2] - c[2]])).fold(0.0, f64::max);
-                    Some((ShapeKind::Polyhedron { vertices: verts }, r, 4.0 / 3.0 * std::f64::consts::PI * r.powi(3) * 0.5))
+                    let r = verts
+                        .iter()
+                        .map(|v| norm([v[0] - c[0], v[1] - c[1], v[2] - c[2]]))
+                        .fold(0.0, f64::max);
+                    Some((
+                        ShapeKind::Polyhedron { vertices: verts },
+                        r,
+                        4.0 / 3.0 * std::f64::consts::PI * r.powi(3) * 0.5,
+                    ))
                 }
                 other => {
                     let kinds = ["sphere", "clump", "ellipsoid", "superquadric", "polyhedron"];
@@ -1040,22 +1755,63 @@ impl Ctx {
                     None
                 }
             },
-            Value::Expr(Expr { kind: ExprKind::Call { func, args }, span }) if func.name == "clump_of" => {
+            Value::Expr(Expr {
+                kind: ExprKind::Call { func, args },
+                span,
+            }) if func.name == "clump_of" => {
                 let base = match args.first() {
-                    Some(Arg { name: None, value: Expr { kind: ExprKind::Var(id), .. } }) => Some(id),
+                    Some(Arg {
+                        name: None,
+                        value:
+                            Expr {
+                                kind: ExprKind::Var(id),
+                                ..
+                            },
+                    }) => Some(id),
                     _ => None,
                 };
                 let Some(base) = base else {
-                    self.err(Diagnostic::error("E0207", "`clump_of` takes a shape and a sphere count", *span, "").with_help("write `clump_of(grain, spheres = 12)`"));
+                    self.err(
+                        Diagnostic::error(
+                            "E0207",
+                            "`clump_of` takes a shape and a sphere count",
+                            *span,
+                            "",
+                        )
+                        .with_help("write `clump_of(grain, spheres = 12)`"),
+                    );
                     return None;
                 };
                 let Some(&bi) = index.get(&base.name) else {
-                    self.unknown_ref("shape", base, names, &format!("shape {} = ellipsoid {{ semi_axes = (2, 1, 1) mm }}", base.name));
+                    self.unknown_ref(
+                        "shape",
+                        base,
+                        names,
+                        &format!(
+                            "shape {} = ellipsoid {{ semi_axes = (2, 1, 1) mm }}",
+                            base.name
+                        ),
+                    );
                     return None;
                 };
-                if let Some(Value::Ctor(k, _, _) | Value::Expr(Expr { kind: ExprKind::Call { func: k, .. }, .. })) = all.get(bi).and_then(|b| b.item.value.as_ref()) {
+                if let Some(
+                    Value::Ctor(k, _, _)
+                    | Value::Expr(Expr {
+                        kind: ExprKind::Call { func: k, .. },
+                        ..
+                    }),
+                ) = all.get(bi).and_then(|b| b.item.value.as_ref())
+                {
                     if matches!(k.name.as_str(), "sphere" | "clump" | "clump_of") {
-                        self.err(Diagnostic::error("E0207", format!("`clump_of` approximates a non-spherical shape; `{}` is a {}", base.name, k.name), base.span, ""));
+                        self.err(Diagnostic::error(
+                            "E0207",
+                            format!(
+                                "`clump_of` approximates a non-spherical shape; `{}` is a {}",
+                                base.name, k.name
+                            ),
+                            base.span,
+                            "",
+                        ));
                         return None;
                     }
                 }
@@ -1063,23 +1819,58 @@ impl Ctx {
                 for a in args.iter().skip(1) {
                     match &a.name {
                         Some(id) if id.name == "spheres" => match eval(&a.value, env) {
-                            Ok(v) => n = to_int("spheres", &v, a.value.span, 1, 1000, &mut self.diags),
+                            Ok(v) => {
+                                n = to_int("spheres", &v, a.value.span, 1, 1000, &mut self.diags)
+                            }
                             Err(d) => self.err(d),
                         },
-                        Some(id) => self.err(Diagnostic::error("E0204", format!("`clump_of` has no argument `{}`", id.name), id.span, "").with_help("`clump_of(shape, spheres = N)`")),
-                        None => self.err(Diagnostic::error("E0207", "name the sphere count: `spheres = N`", a.value.span, "")),
+                        Some(id) => self.err(
+                            Diagnostic::error(
+                                "E0204",
+                                format!("`clump_of` has no argument `{}`", id.name),
+                                id.span,
+                                "",
+                            )
+                            .with_help("`clump_of(shape, spheres = N)`"),
+                        ),
+                        None => self.err(Diagnostic::error(
+                            "E0207",
+                            "name the sphere count: `spheres = N`",
+                            a.value.span,
+                            "",
+                        )),
                     }
                 }
                 let Some(n) = n else {
-                    if !args.iter().any(|a| a.name.as_ref().is_some_and(|n| n.name == "spheres")) {
-                        self.err(Diagnostic::error("E0205", "`clump_of` needs `spheres = N`", *span, ""));
+                    if !args
+                        .iter()
+                        .any(|a| a.name.as_ref().is_some_and(|n| n.name == "spheres"))
+                    {
+                        self.err(Diagnostic::error(
+                            "E0205",
+                            "`clump_of` needs `spheres = N`",
+                            *span,
+                            "",
+                        ));
                     }
                     return None;
                 };
-                Some((ShapeKind::ClumpOf { base: bi, spheres: n as u32 }, 0.0, 0.0))
+                Some((
+                    ShapeKind::ClumpOf {
+                        base: bi,
+                        spheres: n as u32,
+                    },
+                    0.0,
+                    0.0,
+                ))
             }
             other => {
-                self.err(Diagnostic::error("E0207", format!("{what} must be a shape such as `sphere {{ radius = 1 mm }}`"), other.span(), "not a shape"));
+                self.err(Diagnostic::error(
+                    "E0207",
+                    format!("{what} must be a shape such as `sphere {{ radius = 1 mm }}`"),
+                    other.span(),
+                    "not a shape",
+                ));
                 None
             }
         }
@@ -1090,16 +1881,31 @@ impl Ctx {
             return Some(());
         }
         let span = f.get(key).map(|f| f.value.span()).unwrap_or(f.owner);
-        self.err(Diagnostic::error("E0301", format!("`{key}` must be positive"), span, "not positive"));
+        self.err(Diagnostic::error(
+            "E0301",
+            format!("`{key}` must be positive"),
+            span,
+            "not positive",
+        ));
         None
     }
 
-    fn wall(&mut self, w: &Named<&Decl>, env: &dyn Env, lookup_mat: &mut impl FnMut(&mut Ctx, &Ident) -> Option<usize>) -> Option<(Wall, Span)> {
+    fn wall(
+        &mut self,
+        w: &Named<&Decl>,
+        env: &dyn Env,
+        lookup_mat: &mut impl FnMut(&mut Ctx, &Ident) -> Option<usize>,
+    ) -> Option<(Wall, Span)> {
         let what = format!("wall `{}`", w.name.name);
         let owner = decl_span(w.item);
         let Some(Value::Ctor(kind, body, _)) = w.item.value.as_ref() else {
             let span = w.item.value.as_ref().map(|v| v.span()).unwrap_or(owner);
-            self.err(Diagnostic::error("E0207", format!("{what} must be `plane {{ … }}`, `cylinder {{ … }}` or `mesh {{ … }}`"), span, ""));
+            self.err(Diagnostic::error(
+                "E0207",
+                format!("{what} must be `plane {{ … }}`, `cylinder {{ … }}` or `mesh {{ … }}`"),
+                span,
+                "",
+            ));
             return None;
         };
         let common = ["material", "motion", "remove_at"];
@@ -1118,43 +1924,120 @@ impl Ctx {
         };
         let all: Vec<&str> = fields.iter().chain(common.iter()).copied().collect();
         let f = Fields::new(body, &what, owner, &all, &[], &mut self.diags);
-        let material = f.name("material", Some("steel"), &mut self.diags).and_then(|id| lookup_mat(self, &id));
+        let material = f
+            .name("material", Some("steel"), &mut self.diags)
+            .and_then(|id| lookup_mat(self, &id));
         let geom = match kind.name.as_str() {
             "plane" => {
                 let point = f.vec3("point", LENGTH, Some("(0, 0, 0) mm"), env, &mut self.diags);
-                let normal = f.vec3("normal", ONE, Some("(0, 0, 1)"), env, &mut self.diags).and_then(|n| self.unit_vec("normal", n, &f));
-                Some(WallKind::Plane { point: point?, normal: normal? })
+                let normal = f
+                    .vec3("normal", ONE, Some("(0, 0, 1)"), env, &mut self.diags)
+                    .and_then(|n| self.unit_vec("normal", n, &f));
+                Some(WallKind::Plane {
+                    point: point?,
+                    normal: normal?,
+                })
             }
             "cylinder" => {
                 let center = f.vec3("center", LENGTH, Some("(0, 0, 0) mm"), env, &mut self.diags);
                 let axis = self.axis(&f, env);
-                let radius = f.num("radius", LENGTH, Bound::Excl(0.0), Bound::None, Some("50 mm"), env, &mut self.diags);
-                let length = f.num("length", LENGTH, Bound::Excl(0.0), Bound::None, None, env, &mut self.diags);
+                let radius = f.num(
+                    "radius",
+                    LENGTH,
+                    Bound::Excl(0.0),
+                    Bound::None,
+                    Some("50 mm"),
+                    env,
+                    &mut self.diags,
+                );
+                let length = f.num(
+                    "length",
+                    LENGTH,
+                    Bound::Excl(0.0),
+                    Bound::None,
+                    None,
+                    env,
+                    &mut self.diags,
+                );
                 let inside = f.boolean("inside", env, &mut self.diags).unwrap_or(true);
-                Some(WallKind::Cylinder { center: center?, axis: axis?, radius: radius?, length, inside })
+                Some(WallKind::Cylinder {
+                    center: center?,
+                    axis: axis?,
+                    radius: radius?,
+                    length,
+                    inside,
+                })
             }
             _ => {
                 let file = f.string("file", Some("\"wall.stl\""), env, &mut self.diags);
-                let scale = f.num("scale", ONE, Bound::Excl(0.0), Bound::None, None, env, &mut self.diags).unwrap_or(1.0);
+                let scale = f
+                    .num(
+                        "scale",
+                        ONE,
+                        Bound::Excl(0.0),
+                        Bound::None,
+                        None,
+                        env,
+                        &mut self.diags,
+                    )
+                    .unwrap_or(1.0);
                 let (p, span) = file?;
                 self.file_exists(&p, span, "mesh file");
-                Some(WallKind::Mesh { path: self.resolve_path(&p).to_string_lossy().into_owned(), scale })
+                Some(WallKind::Mesh {
+                    path: self.resolve_path(&p).to_string_lossy().into_owned(),
+                    scale,
+                })
             }
         };
         let motion = match f.get("motion").map(|m| &m.value) {
             None => None,
             Some(Value::Ctor(k, b, _)) => match k.name.as_str() {
                 "translate" => {
-                    let mf = Fields::new(b, format!("the motion of {what}"), k.span, &["velocity"], &[], &mut self.diags);
-                    mf.vec3("velocity", VELOCITY, Some("(0, 0, -0.1) m/s"), env, &mut self.diags).map(|v| Motion::Translate { velocity: v })
+                    let mf = Fields::new(
+                        b,
+                        format!("the motion of {what}"),
+                        k.span,
+                        &["velocity"],
+                        &[],
+                        &mut self.diags,
+                    );
+                    mf.vec3(
+                        "velocity",
+                        VELOCITY,
+                        Some("(0, 0, -0.1) m/s"),
+                        env,
+                        &mut self.diags,
+                    )
+                    .map(|v| Motion::Translate { velocity: v })
                 }
                 "rotate" => {
-                    let mf = Fields::new(b, format!("the motion of {what}"), k.span, &["origin", "axis", "speed"], &[], &mut self.diags);
-                    let origin = mf.vec3("origin", LENGTH, None, env, &mut self.diags).unwrap_or([0.0; 3]);
+                    let mf = Fields::new(
+                        b,
+                        format!("the motion of {what}"),
+                        k.span,
+                        &["origin", "axis", "speed"],
+                        &[],
+                        &mut self.diags,
+                    );
+                    let origin = mf
+                        .vec3("origin", LENGTH, None, env, &mut self.diags)
+                        .unwrap_or([0.0; 3]);
                     let axis = self.axis(&mf, env);
-                    let speed = mf.num("speed", FREQ, Bound::None, Bound::None, Some("30 rpm"), env, &mut self.diags);
+                    let speed = mf.num(
+                        "speed",
+                        FREQ,
+                        Bound::None,
+                        Bound::None,
+                        Some("30 rpm"),
+                        env,
+                        &mut self.diags,
+                    );
                     match (axis, speed) {
-                        (Some(axis), Some(omega)) => Some(Motion::Rotate { origin, axis, omega }),
+                        (Some(axis), Some(omega)) => Some(Motion::Rotate {
+                            origin,
+                            axis,
+                            omega,
+                        }),
                         _ => None,
                     }
                 }
@@ -1164,20 +2047,48 @@ impl Ctx {
                 }
             },
             Some(v) => {
-                self.err(Diagnostic::error("E0207", "`motion` is `translate { … }` or `rotate { … }`", v.span(), ""));
+                self.err(Diagnostic::error(
+                    "E0207",
+                    "`motion` is `translate { … }` or `rotate { … }`",
+                    v.span(),
+                    "",
+                ));
                 None
             }
         };
-        let remove_at = f.num("remove_at", TIME, Bound::Incl(0.0), Bound::None, None, env, &mut self.diags);
+        let remove_at = f.num(
+            "remove_at",
+            TIME,
+            Bound::Incl(0.0),
+            Bound::None,
+            None,
+            env,
+            &mut self.diags,
+        );
         let has_motion = motion.is_some();
-        Some((Wall { name: w.name.name.clone(), kind: geom?, material: material?, motion, moving_from_start: has_motion, remove_at }, owner))
+        Some((
+            Wall {
+                name: w.name.name.clone(),
+                kind: geom?,
+                material: material?,
+                motion,
+                moving_from_start: has_motion,
+                remove_at,
+            },
+            owner,
+        ))
     }
 
     fn unit_vec(&mut self, key: &str, v: [f64; 3], f: &Fields) -> Option<[f64; 3]> {
         let n = norm(v);
         if n == 0.0 || !n.is_finite() {
             let span = f.get(key).map(|f| f.value.span()).unwrap_or(f.owner);
-            self.err(Diagnostic::error("E0301", format!("`{key}` must not be the zero vector"), span, ""));
+            self.err(Diagnostic::error(
+                "E0301",
+                format!("`{key}` must not be the zero vector"),
+                span,
+                "",
+            ));
             return None;
         }
         Some([v[0] / n, v[1] / n, v[2] / n])
@@ -1185,14 +2096,26 @@ impl Ctx {
 
     /// `axis = z` or `axis = (0, 0, 1)`.
     fn axis(&mut self, f: &Fields, env: &dyn Env) -> Option<[f64; 3]> {
-        let fl = f.get("axis")?;
-        if let Value::Expr(Expr { kind: ExprKind::Var(id), .. }) = &fl.value {
+        let Some(fl) = f.get("axis") else {
+            f.missing("axis", "z", &mut self.diags);
+            return None;
+        };
+        if let Value::Expr(Expr {
+            kind: ExprKind::Var(id),
+            ..
+        }) = &fl.value
+        {
             return match id.name.as_str() {
                 "x" => Some([1.0, 0.0, 0.0]),
                 "y" => Some([0.0, 1.0, 0.0]),
                 "z" => Some([0.0, 0.0, 1.0]),
                 _ => {
-                    self.err(Diagnostic::error("E0207", "an axis is `x`, `y`, `z` or a direction `(x, y, z)`", id.span, ""));
+                    self.err(Diagnostic::error(
+                        "E0207",
+                        "an axis is `x`, `y`, `z` or a direction `(x, y, z)`",
+                        id.span,
+                        "",
+                    ));
                     None
                 }
             };
@@ -1203,15 +2126,30 @@ impl Ctx {
 
     fn region(&mut self, f: &Fields, dom: &Domain, env: &dyn Env) -> Option<Aabb> {
         let Some(fl) = f.get("region") else {
-            return Some(Aabb { min: dom.min, max: dom.max });
+            return Some(Aabb {
+                min: dom.min,
+                max: dom.max,
+            });
         };
         match &fl.value {
             Value::Ctor(k, b, _) if k.name == "box" => {
-                let rf = Fields::new(b, "the region", k.span, &["min", "max"], &[], &mut self.diags);
+                let rf = Fields::new(
+                    b,
+                    "the region",
+                    k.span,
+                    &["min", "max"],
+                    &[],
+                    &mut self.diags,
+                );
                 let min = rf.vec3("min", LENGTH, Some("(0, 0, 0) mm"), env, &mut self.diags)?;
                 let max = rf.vec3("max", LENGTH, Some("(10, 10, 10) mm"), env, &mut self.diags)?;
                 if (0..3).any(|i| max[i] <= min[i]) {
-                    self.err(Diagnostic::error("E0301", "the region's `max` must exceed its `min` along every axis", b.span, ""));
+                    self.err(Diagnostic::error(
+                        "E0301",
+                        "the region's `max` must exceed its `min` along every axis",
+                        b.span,
+                        "",
+                    ));
                     return None;
                 }
                 if (0..3).any(|i| min[i] < dom.min[i] - 1e-12 || max[i] > dom.max[i] + 1e-12) {
@@ -1221,17 +2159,34 @@ impl Ctx {
                 Some(Aabb { min, max })
             }
             v => {
-                self.err(Diagnostic::error("E0207", "a region is `box { min = …, max = … }`", v.span(), ""));
+                self.err(Diagnostic::error(
+                    "E0207",
+                    "a region is `box { min = …, max = … }`",
+                    v.span(),
+                    "",
+                ));
                 None
             }
         }
     }
 
-    fn placement(&mut self, f: &Fields, dom: &Domain, radius: f64, volume: f64, env: &dyn Env, total: &mut u64) -> Option<Placement> {
+    fn placement(
+        &mut self,
+        f: &Fields,
+        dom: &Domain,
+        radius: f64,
+        volume: f64,
+        env: &dyn Env,
+        total: &mut u64,
+    ) -> Option<Placement> {
         let blocks: Vec<&Block> = f.body.blocks().collect();
         if blocks.len() != 1 {
             let span = blocks.get(1).map(|b| b.kind.span).unwrap_or(f.owner);
-            let msg = if blocks.is_empty() { format!("{} needs a placement", f.what) } else { format!("{} has more than one placement", f.what) };
+            let msg = if blocks.is_empty() {
+                format!("{} needs a placement", f.what)
+            } else {
+                format!("{} has more than one placement", f.what)
+            };
             self.err(Diagnostic::error("E0205", msg, span, "").with_help("give exactly one of `lattice { … }`, `random { … }`, `pour { … }` or `file { path = \"…\" }`"));
             return None;
         }
@@ -1244,31 +2199,71 @@ impl Ctx {
         };
         match b.kind.name.as_str() {
             "lattice" => {
-                let pf = Fields::new(&b.body, &what, b.kind.span, &["spacing", "margin", "count", "region"], &[], &mut self.diags);
-                let spacing = pf.num("spacing", LENGTH, Bound::Excl(0.0), Bound::None, Some("2.2 mm"), env, &mut self.diags);
-                let margin = pf.num("margin", LENGTH, Bound::Incl(0.0), Bound::None, None, env, &mut self.diags).unwrap_or(radius);
+                let pf = Fields::new(
+                    &b.body,
+                    &what,
+                    b.kind.span,
+                    &["spacing", "margin", "count", "region"],
+                    &[],
+                    &mut self.diags,
+                );
+                let spacing = pf.num(
+                    "spacing",
+                    LENGTH,
+                    Bound::Excl(0.0),
+                    Bound::None,
+                    Some("2.2 mm"),
+                    env,
+                    &mut self.diags,
+                );
+                let margin = pf
+                    .num(
+                        "margin",
+                        LENGTH,
+                        Bound::Incl(0.0),
+                        Bound::None,
+                        None,
+                        env,
+                        &mut self.diags,
+                    )
+                    .unwrap_or(radius);
                 let count = count_of(self, &pf, total);
                 let region = self.region(&pf, dom, env);
                 let (spacing, count, region) = (spacing?, count?, region?);
                 let per_axis: Vec<u64> = (0..3)
                     .map(|i| {
                         let len = region.max[i] - region.min[i] - 2.0 * margin;
-                        if len < 0.0 { 0 } else { (len / spacing + 1e-9).floor() as u64 + 1 }
+                        if len < 0.0 {
+                            0
+                        } else {
+                            ((len / spacing + 1e-9).floor() as u64).saturating_add(1)
+                        }
                     })
                     .collect();
                 let capacity = per_axis.iter().fold(1u64, |a, b| a.saturating_mul(*b));
                 if count > capacity {
-                    let span = pf.get("count").map(|f| f.value.span()).unwrap_or(b.kind.span);
+                    let span = pf
+                        .get("count")
+                        .map(|f| f.value.span())
+                        .unwrap_or(b.kind.span);
                     self.err(Diagnostic::error("E0303", format!("the lattice holds {capacity} particles ({} × {} × {}), fewer than the {count} asked for", per_axis[0], per_axis[1], per_axis[2]), span, "too many for the region")
                         .with_help("reduce `count` or `spacing`, or enlarge the region or the domain"));
                     return None;
                 }
                 if spacing < 2.0 * radius * (1.0 - 1e-12) {
-                    let span = pf.get("spacing").map(|f| f.value.span()).unwrap_or(b.kind.span);
+                    let span = pf
+                        .get("spacing")
+                        .map(|f| f.value.span())
+                        .unwrap_or(b.kind.span);
                     self.err(Diagnostic::warning("W0101", format!("lattice spacing {} mm is less than the particle size {} mm: particles start overlapping", fmt_num(spacing * 1e3), fmt_num(2.0 * radius * 1e3)), span, "overlapping start")
                         .with_help("overlapping particles fly apart at the first step; use a spacing of at least the particle diameter"));
                 }
-                Some(Placement::Lattice { region, spacing, margin, count })
+                Some(Placement::Lattice {
+                    region,
+                    spacing,
+                    margin,
+                    count,
+                })
             }
             "random" | "pour" => {
                 let mut keys = vec!["count", "region", "seed"];
@@ -1278,30 +2273,68 @@ impl Ctx {
                 let pf = Fields::new(&b.body, &what, b.kind.span, &keys, &[], &mut self.diags);
                 let count = count_of(self, &pf, total);
                 let region = self.region(&pf, dom, env);
-                let seed = pf.int("seed", 0, u64::MAX >> 11, None, env, &mut self.diags).unwrap_or(1);
+                let seed = pf
+                    .int("seed", 0, u64::MAX >> 11, None, env, &mut self.diags)
+                    .unwrap_or(1);
                 let (count, region) = (count?, region?);
                 if b.kind.name == "random" {
                     let rv: f64 = (0..3).map(|i| region.max[i] - region.min[i]).product();
                     let frac = count as f64 * volume / rv;
                     if frac > RSA_JAMMING {
-                        let span = pf.get("count").map(|f| f.value.span()).unwrap_or(b.kind.span);
+                        let span = pf
+                            .get("count")
+                            .map(|f| f.value.span())
+                            .unwrap_or(b.kind.span);
                         self.err(Diagnostic::error("E0303", format!("{count} particles would fill {:.0} % of the region; random placement jams at 38 %", frac * 100.0), span, "cannot be placed")
                             .with_help("random sequential addition stops near a volume fraction of 0.384 (Torquato et al. 2006): use `pour`, a lattice, or a larger region"));
                         return None;
                     }
-                    Some(Placement::Random { region, count, seed })
+                    Some(Placement::Random {
+                        region,
+                        count,
+                        seed,
+                    })
                 } else {
-                    let rate = pf.num("rate", FREQ, Bound::Excl(0.0), Bound::None, Some("1000 Hz"), env, &mut self.diags)?;
-                    let start = pf.num("start", TIME, Bound::Incl(0.0), Bound::None, None, env, &mut self.diags).unwrap_or(0.0);
-                    let velocity = pf.vec3("velocity", VELOCITY, None, env, &mut self.diags).unwrap_or([0.0; 3]);
-                    Some(Placement::Pour { region, rate, count, start, seed, velocity })
+                    let rate = pf.num(
+                        "rate",
+                        FREQ,
+                        Bound::Excl(0.0),
+                        Bound::None,
+                        Some("1000 Hz"),
+                        env,
+                        &mut self.diags,
+                    )?;
+                    let start = pf
+                        .num(
+                            "start",
+                            TIME,
+                            Bound::Incl(0.0),
+                            Bound::None,
+                            None,
+                            env,
+                            &mut self.diags,
+                        )
+                        .unwrap_or(0.0);
+                    let velocity = pf
+                        .vec3("velocity", VELOCITY, None, env, &mut self.diags)
+                        .unwrap_or([0.0; 3]);
+                    Some(Placement::Pour {
+                        region,
+                        rate,
+                        count,
+                        start,
+                        seed,
+                        velocity,
+                    })
                 }
             }
             "file" => {
                 let pf = Fields::new(&b.body, &what, b.kind.span, &["path"], &[], &mut self.diags);
                 let (p, span) = pf.string("path", Some("\"state.txt\""), env, &mut self.diags)?;
                 self.file_exists(&p, span, "particle file");
-                Some(Placement::File { path: self.resolve_path(&p).to_string_lossy().into_owned() })
+                Some(Placement::File {
+                    path: self.resolve_path(&p).to_string_lossy().into_owned(),
+                })
             }
             _ => None,
         }
@@ -1311,16 +2344,43 @@ impl Ctx {
         match f.get(key).map(|x| &x.value) {
             None => VectorInit::Fixed([0.0; 3]),
             Some(Value::Ctor(k, b, _)) if k.name == "random" => {
-                let rf = Fields::new(b, format!("random `{key}`"), k.span, &["amplitude", "seed"], &[], &mut self.diags);
-                let amplitude = rf.num("amplitude", dim, Bound::Incl(0.0), Bound::None, Some(&format!("0.05 {}", dim.si())), env, &mut self.diags).unwrap_or(0.0);
-                let seed = rf.int("seed", 0, u64::MAX >> 11, None, env, &mut self.diags).unwrap_or(1);
+                let rf = Fields::new(
+                    b,
+                    format!("random `{key}`"),
+                    k.span,
+                    &["amplitude", "seed"],
+                    &[],
+                    &mut self.diags,
+                );
+                let amplitude = rf
+                    .num(
+                        "amplitude",
+                        dim,
+                        Bound::Incl(0.0),
+                        Bound::None,
+                        Some(&format!("0.05 {}", dim.si())),
+                        env,
+                        &mut self.diags,
+                    )
+                    .unwrap_or(0.0);
+                let seed = rf
+                    .int("seed", 0, u64::MAX >> 11, None, env, &mut self.diags)
+                    .unwrap_or(1);
                 VectorInit::Random { amplitude, seed }
             }
             Some(Value::Ctor(k, _, _)) => {
-                self.err(Diagnostic::error("E0207", format!("`{key}` is a vector or `random {{ amplitude = …, seed = … }}`"), k.span, ""));
+                self.err(Diagnostic::error(
+                    "E0207",
+                    format!("`{key}` is a vector or `random {{ amplitude = …, seed = … }}`"),
+                    k.span,
+                    "",
+                ));
                 VectorInit::Fixed([0.0; 3])
             }
-            Some(_) => VectorInit::Fixed(f.vec3(key, dim, None, env, &mut self.diags).unwrap_or([0.0; 3])),
+            Some(_) => VectorInit::Fixed(
+                f.vec3(key, dim, None, env, &mut self.diags)
+                    .unwrap_or([0.0; 3]),
+            ),
         }
     }
 
@@ -1328,16 +2388,33 @@ impl Ctx {
         match f.get("orientation").map(|x| &x.value) {
             None => OrientationInit::Fixed([1.0, 0.0, 0.0, 0.0]),
             Some(Value::Ctor(k, b, _)) if k.name == "random" => {
-                let rf = Fields::new(b, "random `orientation`", k.span, &["seed"], &[], &mut self.diags);
-                let seed = rf.int("seed", 0, u64::MAX >> 11, None, env, &mut self.diags).unwrap_or(1);
+                let rf = Fields::new(
+                    b,
+                    "random `orientation`",
+                    k.span,
+                    &["seed"],
+                    &[],
+                    &mut self.diags,
+                );
+                let seed = rf
+                    .int("seed", 0, u64::MAX >> 11, None, env, &mut self.diags)
+                    .unwrap_or(1);
                 OrientationInit::Random { seed }
             }
             Some(_) => match f.tuple("orientation", 4, ONE, None, env, &mut self.diags) {
                 Some(q) => {
                     let n = (q.iter().map(|x| x * x).sum::<f64>()).sqrt();
                     if n == 0.0 {
-                        let span = f.get("orientation").map(|x| x.value.span()).unwrap_or(f.owner);
-                        self.err(Diagnostic::error("E0301", "an orientation quaternion must not be zero", span, ""));
+                        let span = f
+                            .get("orientation")
+                            .map(|x| x.value.span())
+                            .unwrap_or(f.owner);
+                        self.err(Diagnostic::error(
+                            "E0301",
+                            "an orientation quaternion must not be zero",
+                            span,
+                            "",
+                        ));
                         OrientationInit::Fixed([1.0, 0.0, 0.0, 0.0])
                     } else {
                         OrientationInit::Fixed([q[0] / n, q[1] / n, q[2] / n, q[3] / n])
@@ -1351,9 +2428,32 @@ impl Ctx {
     fn fluid(&mut self, fl: &Named<&Decl>, env: &dyn Env) -> Option<Fluid> {
         let body = fl.item.body.as_ref()?;
         let what = format!("fluid `{}`", fl.name.name);
-        let f = Fields::new(body, &what, decl_span(fl.item), &["density", "viscosity", "cells"], &["inlet", "outlet", "wall", "slip"], &mut self.diags);
-        let density = f.num("density", DENSITY, Bound::Excl(0.0), Bound::None, Some("1.2 kg/m^3"), env, &mut self.diags);
-        let viscosity = f.num("viscosity", VISCOSITY, Bound::Excl(0.0), Bound::None, Some("1.8e-5 Pa*s"), env, &mut self.diags);
+        let f = Fields::new(
+            body,
+            &what,
+            decl_span(fl.item),
+            &["density", "viscosity", "cells"],
+            &["inlet", "outlet", "wall", "slip"],
+            &mut self.diags,
+        );
+        let density = f.num(
+            "density",
+            DENSITY,
+            Bound::Excl(0.0),
+            Bound::None,
+            Some("1.2 kg/m^3"),
+            env,
+            &mut self.diags,
+        );
+        let viscosity = f.num(
+            "viscosity",
+            VISCOSITY,
+            Bound::Excl(0.0),
+            Bound::None,
+            Some("1.8e-5 Pa*s"),
+            env,
+            &mut self.diags,
+        );
         let cells = match f.value("cells", env, &mut self.diags) {
             None => {
                 if f.get("cells").is_none() {
@@ -1367,14 +2467,28 @@ impl Ctx {
                     let mut c = [0u32; 3];
                     for i in 0..3 {
                         if t[i].fract() != 0.0 || t[i] < 1.0 || t[i] > u32::MAX as f64 {
-                            self.err(Diagnostic::error("E0301", "grid cells are whole numbers ≥ 1", span, ""));
+                            self.err(Diagnostic::error(
+                                "E0301",
+                                "grid cells are whole numbers ≥ 1",
+                                span,
+                                "",
+                            ));
                             return None;
                         }
                         c[i] = t[i] as u32;
                     }
                     let total = c.iter().fold(1u64, |a, b| a.saturating_mul(*b as u64));
                     if total > MAX_CELLS {
-                        self.err(Diagnostic::error("E0302", format!("the grid has {} cells, more than the limit of {}", fmt_num(total as f64), fmt_num(MAX_CELLS as f64)), span, "too many"));
+                        self.err(Diagnostic::error(
+                            "E0302",
+                            format!(
+                                "the grid has {} cells, more than the limit of {}",
+                                fmt_num(total as f64),
+                                fmt_num(MAX_CELLS as f64)
+                            ),
+                            span,
+                            "too many",
+                        ));
                         return None;
                     }
                     Some(c)
@@ -1394,7 +2508,10 @@ impl Ctx {
                 "z_max" => Face::ZMax,
                 _ => {
                     let span = b.name.as_ref().map(|n| n.span).unwrap_or(b.kind.span);
-                    let hint = did_you_mean(face_name, ["x_min", "x_max", "y_min", "y_max", "z_min", "z_max"]);
+                    let hint = did_you_mean(
+                        face_name,
+                        ["x_min", "x_max", "y_min", "y_max", "z_min", "z_max"],
+                    );
                     self.err(Diagnostic::error("E0207", format!("`{}` needs a box face", b.kind.name), span, "not a face").with_help(match hint {
                         Some(h) => format!("did you mean `{h}`?"),
                         None => format!("faces: x_min, x_max, y_min, y_max, z_min, z_max (`{} z_min {{ … }}`)", b.kind.name),
@@ -1403,18 +2520,59 @@ impl Ctx {
                 }
             };
             if let Some(prev) = faces_seen.insert(face_name, b.span) {
-                self.err(Diagnostic::error("E0206", format!("face `{face_name}` has two boundary conditions"), b.span, "second").with_label(prev, "first"));
+                self.err(
+                    Diagnostic::error(
+                        "E0206",
+                        format!("face `{face_name}` has two boundary conditions"),
+                        b.span,
+                        "second",
+                    )
+                    .with_label(prev, "first"),
+                );
                 continue;
             }
             let bwhat = format!("the {} at {face_name}", b.kind.name);
             let kind = match b.kind.name.as_str() {
                 "inlet" => {
-                    let bf = Fields::new(&b.body, &bwhat, b.kind.span, &["velocity"], &[], &mut self.diags);
-                    bf.vec3("velocity", VELOCITY, Some("(0, 0, 1.5) m/s"), env, &mut self.diags).map(|v| FluidBoundaryKind::Inlet { velocity: v })
+                    let bf = Fields::new(
+                        &b.body,
+                        &bwhat,
+                        b.kind.span,
+                        &["velocity"],
+                        &[],
+                        &mut self.diags,
+                    );
+                    bf.vec3(
+                        "velocity",
+                        VELOCITY,
+                        Some("(0, 0, 1.5) m/s"),
+                        env,
+                        &mut self.diags,
+                    )
+                    .map(|v| FluidBoundaryKind::Inlet { velocity: v })
                 }
                 "outlet" => {
-                    let bf = Fields::new(&b.body, &bwhat, b.kind.span, &["pressure"], &[], &mut self.diags);
-                    Some(FluidBoundaryKind::Outlet { pressure: bf.num("pressure", PRESSURE, Bound::None, Bound::None, None, env, &mut self.diags).unwrap_or(0.0) })
+                    let bf = Fields::new(
+                        &b.body,
+                        &bwhat,
+                        b.kind.span,
+                        &["pressure"],
+                        &[],
+                        &mut self.diags,
+                    );
+                    Some(FluidBoundaryKind::Outlet {
+                        pressure: bf
+                            .num(
+                                "pressure",
+                                PRESSURE,
+                                Bound::None,
+                                Bound::None,
+                                None,
+                                env,
+                                &mut self.diags,
+                            )
+                            .unwrap_or(0.0),
+                    })
                 }
                 "wall" => {
                     Fields::new(&b.body, &bwhat, b.kind.span, &[], &[], &mut self.diags);
@@ -1429,12 +2587,28 @@ impl Ctx {
                 boundaries.push(FluidBoundary { face, kind });
             }
         }
-        Some(Fluid { name: fl.name.name.clone(), density: density?, viscosity: viscosity?, cells: cells?, boundaries })
+        Some(Fluid {
+            name: fl.name.name.clone(),
+            density: density?,
+            viscosity: viscosity?,
+            cells: cells?,
+            boundaries,
+        })
     }
 
-    fn schedule(&mut self, s: Option<&dem_grammar::ast::Schedule>, env: &dyn Env, wall_index: &HashMap<String, usize>, wall_names: &[String], walls: &mut [Wall]) -> Option<dem_runtime::scene::Schedule> {
+    fn schedule(
+        &mut self,
+        s: Option<&dem_grammar::ast::Schedule>,
+        env: &dyn Env,
+        wall_index: &HashMap<String, usize>,
+        wall_names: &[String],
+        walls: &mut [Wall],
+    ) -> Option<dem_runtime::scene::Schedule> {
         let Some(s) = s else {
-            self.err(Diagnostic::error("E0601", "the case has no schedule", Span::new(0, 0), "").with_help("add `schedule { dt = 10 us; run 0.1 s }`"));
+            self.err(
+                Diagnostic::error("E0601", "the case has no schedule", Span::new(0, 0), "")
+                    .with_help("add `schedule { dt = 10 us; run 0.1 s }`"),
+            );
             return None;
         };
         let time = |c: &mut Ctx, e: &Expr, what: &str, lo: Bound| -> Option<f64> {
@@ -1448,7 +2622,12 @@ impl Ctx {
                     None
                 }
                 Ok(v) => {
-                    c.err(Diagnostic::error("E0207", format!("`{what}` must be a time, not {}", v.describe()), e.span, ""));
+                    c.err(Diagnostic::error(
+                        "E0207",
+                        format!("`{what}` must be a time, not {}", v.describe()),
+                        e.span,
+                        "",
+                    ));
                     None
                 }
                 Err(d) => {
@@ -1467,11 +2646,26 @@ impl Ctx {
             match st {
                 SchedStmt::Dt { value, span } => {
                     if let Some(prev) = dt_span {
-                        self.err(Diagnostic::error("E0206", "the schedule sets `dt` twice", *span, "second").with_label(prev, "first"));
+                        self.err(
+                            Diagnostic::error(
+                                "E0206",
+                                "the schedule sets `dt` twice",
+                                *span,
+                                "second",
+                            )
+                            .with_label(prev, "first"),
+                        );
                         continue;
                     }
                     dt_span = Some(*span);
-                    if matches!(&value.kind, ExprKind::Var(id) if id.name == "auto") && env.lookup(&Ident { name: "auto".into(), span: value.span }).is_none() {
+                    if matches!(&value.kind, ExprKind::Var(id) if id.name == "auto")
+                        && env
+                            .lookup(&Ident {
+                                name: "auto".into(),
+                                span: value.span,
+                            })
+                            .is_none()
+                    {
                         dt = Some(TimeStep::Auto);
                     } else if let Some(x) = time(self, value, "dt", Bound::Excl(0.0)) {
                         dt = Some(TimeStep::Fixed(x));
@@ -1483,29 +2677,74 @@ impl Ctx {
                         end += x;
                     }
                 }
-                SchedStmt::Timed { when, time: te, actions, .. } => {
-                    let lo = if *when == When::Every { Bound::Excl(0.0) } else { Bound::Incl(0.0) };
-                    let Some(t) = time(self, te, if *when == When::Every { "every" } else { "at" }, lo) else { continue };
+                SchedStmt::Timed {
+                    when,
+                    time: te,
+                    actions,
+                    ..
+                } => {
+                    let lo = if *when == When::Every {
+                        Bound::Excl(0.0)
+                    } else {
+                        Bound::Incl(0.0)
+                    };
+                    let Some(t) = time(
+                        self,
+                        te,
+                        if *when == When::Every { "every" } else { "at" },
+                        lo,
+                    ) else {
+                        continue;
+                    };
                     for a in actions {
-                        self.action(a, *when, t, &mut events, &mut outputs, wall_index, wall_names, walls);
+                        self.action(
+                            a,
+                            *when,
+                            t,
+                            &mut events,
+                            &mut outputs,
+                            wall_index,
+                            wall_names,
+                            walls,
+                        );
                     }
                 }
             }
         }
         if runs == 0 {
-            self.err(Diagnostic::error("E0601", "the schedule never runs", s.span, "no `run`").with_help("add `run 0.1 s`"));
+            self.err(
+                Diagnostic::error("E0601", "the schedule never runs", s.span, "no `run`")
+                    .with_help("add `run 0.1 s`"),
+            );
         }
         if dt_span.is_none() {
-            self.err(Diagnostic::error("E0605", "the schedule has no time step", s.span, "no `dt`").with_help("add `dt = 10 us` or `dt = auto`"));
+            self.err(
+                Diagnostic::error("E0605", "the schedule has no time step", s.span, "no `dt`")
+                    .with_help("add `dt = 10 us` or `dt = auto`"),
+            );
         }
         if let Some(TimeStep::Fixed(x)) = dt {
             if end > 0.0 && end / x > 1e12 {
-                self.err(Diagnostic::error("E0302", format!("the schedule needs {} steps", fmt_num(end / x)), s.span, "too many steps"));
+                self.err(Diagnostic::error(
+                    "E0302",
+                    format!("the schedule needs {} steps", fmt_num(end / x)),
+                    s.span,
+                    "too many steps",
+                ));
             }
         }
         for e in &events {
             if e.time > end && runs > 0 {
-                self.err(Diagnostic::warning("W0201", format!("an event at {} s is after the end of the run ({} s)", fmt_num(e.time), fmt_num(end)), s.span, "never happens"));
+                self.err(Diagnostic::warning(
+                    "W0201",
+                    format!(
+                        "an event at {} s is after the end of the run ({} s)",
+                        fmt_num(e.time),
+                        fmt_num(end)
+                    ),
+                    s.span,
+                    "never happens",
+                ));
             }
         }
         // Events that start motions mean the wall waits until then.
@@ -1522,11 +2761,26 @@ impl Ctx {
             }
         }
         events.sort_by(|a, b| a.time.total_cmp(&b.time));
-        Some(dem_runtime::scene::Schedule { dt: dt?, end_time: end, events, outputs })
+        Some(dem_runtime::scene::Schedule {
+            dt: dt?,
+            end_time: end,
+            events,
+            outputs,
+        })
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn action(&mut self, a: &Action, when: When, t: f64, events: &mut Vec<Event>, outputs: &mut Vec<Output>, wall_index: &HashMap<String, usize>, wall_names: &[String], walls: &[Wall]) {
+    fn action(
+        &mut self,
+        a: &Action,
+        when: When,
+        t: f64,
+        events: &mut Vec<Event>,
+        outputs: &mut Vec<Output>,
+        wall_index: &HashMap<String, usize>,
+        wall_names: &[String],
+        walls: &[Wall],
+    ) {
         let verbs = ["write", "record", "checkpoint", "remove", "start", "stop"];
         let verb = a.verb.name.as_str();
         let timed_only = matches!(verb, "remove" | "start" | "stop");
@@ -1540,24 +2794,47 @@ impl Ctx {
             return;
         }
         if timed_only && when == When::Every {
-            self.err(Diagnostic::error("E0602", format!("`{verb}` happens once: use `at`, not `every`"), a.verb.span, ""));
+            self.err(Diagnostic::error(
+                "E0602",
+                format!("`{verb}` happens once: use `at`, not `every`"),
+                a.verb.span,
+                "",
+            ));
             return;
         }
         if periodic_only && when == When::At {
-            self.err(Diagnostic::error("E0602", format!("`{verb}` is an output: use `every INTERVAL: {verb} …`"), a.verb.span, ""));
+            self.err(Diagnostic::error(
+                "E0602",
+                format!("`{verb}` is an output: use `every INTERVAL: {verb} …`"),
+                a.verb.span,
+                "",
+            ));
             return;
         }
         let need_path = |c: &mut Ctx, ex: &str| -> Option<String> {
             match &a.path {
                 Some((p, span)) => {
                     if p.is_empty() || p.contains('\0') {
-                        c.err(Diagnostic::error("E0207", "an output path must not be empty", *span, ""));
+                        c.err(Diagnostic::error(
+                            "E0207",
+                            "an output path must not be empty",
+                            *span,
+                            "",
+                        ));
                         return None;
                     }
                     Some(p.clone())
                 }
                 None => {
-                    c.err(Diagnostic::error("E0205", format!("`{verb}` needs a path"), a.span, "no path").with_help(format!("write `{ex}`")));
+                    c.err(
+                        Diagnostic::error(
+                            "E0205",
+                            format!("`{verb}` needs a path"),
+                            a.span,
+                            "no path",
+                        )
+                        .with_help(format!("write `{ex}`")),
+                    );
                     None
                 }
             }
@@ -1571,17 +2848,26 @@ impl Ctx {
                         return;
                     }
                     _ => {
-                        self.err(Diagnostic::error("E0602", "`write` takes one format", a.span, "").with_help("write `write vtk \"out/frames\"`"));
+                        self.err(
+                            Diagnostic::error("E0602", "`write` takes one format", a.span, "")
+                                .with_help("write `write vtk \"out/frames\"`"),
+                        );
                         return;
                     }
                 }
                 if let Some(path) = need_path(self, "write vtk \"frames\"") {
-                    outputs.push(Output { every: t, kind: OutputKind::Vtk { path } });
+                    outputs.push(Output {
+                        every: t,
+                        kind: OutputKind::Vtk { path },
+                    });
                 }
             }
             "record" => {
                 if a.args.is_empty() {
-                    self.err(Diagnostic::error("E0205", "`record` needs quantities", a.span, "").with_help("write `record kinetic_energy, contacts -> \"series.csv\"`"));
+                    self.err(
+                        Diagnostic::error("E0205", "`record` needs quantities", a.span, "")
+                            .with_help("write `record kinetic_energy, contacts -> \"series.csv\"`"),
+                    );
                     return;
                 }
                 let mut q = vec![];
@@ -1589,35 +2875,76 @@ impl Ctx {
                     if RECORD_QUANTITIES.iter().any(|(n, _)| *n == arg.name) {
                         q.push(arg.name.clone());
                     } else {
-                        let hint = did_you_mean(&arg.name, RECORD_QUANTITIES.iter().map(|(n, _)| *n));
-                        self.err(Diagnostic::error("E0603", format!("unknown quantity `{}`", arg.name), arg.span, "cannot be recorded").with_help(match hint {
-                            Some(h) => format!("did you mean `{h}`?"),
-                            None => format!("quantities: {}", RECORD_QUANTITIES.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")),
-                        }));
+                        let hint =
+                            did_you_mean(&arg.name, RECORD_QUANTITIES.iter().map(|(n, _)| *n));
+                        self.err(
+                            Diagnostic::error(
+                                "E0603",
+                                format!("unknown quantity `{}`", arg.name),
+                                arg.span,
+                                "cannot be recorded",
+                            )
+                            .with_help(match hint {
+                                Some(h) => format!("did you mean `{h}`?"),
+                                None => format!(
+                                    "quantities: {}",
+                                    RECORD_QUANTITIES
+                                        .iter()
+                                        .map(|(n, _)| *n)
+                                        .collect::<Vec<_>>()
+                                        .join(", ")
+                                ),
+                            }),
+                        );
                     }
                 }
                 if let Some(path) = need_path(self, "record kinetic_energy -> \"series.csv\"") {
                     if q.len() == a.args.len() {
-                        outputs.push(Output { every: t, kind: OutputKind::Record { quantities: q, path } });
+                        outputs.push(Output {
+                            every: t,
+                            kind: OutputKind::Record {
+                                quantities: q,
+                                path,
+                            },
+                        });
                     }
                 }
             }
             "checkpoint" => {
                 if let Some(path) = need_path(self, "checkpoint \"restart\"") {
-                    outputs.push(Output { every: t, kind: OutputKind::Checkpoint { path } });
+                    outputs.push(Output {
+                        every: t,
+                        kind: OutputKind::Checkpoint { path },
+                    });
                 }
             }
             _ => {
                 let [w] = a.args.as_slice() else {
-                    self.err(Diagnostic::error("E0602", format!("`{verb}` takes one wall"), a.span, "").with_help(format!("write `at 0.5 s: {verb} gate`")));
+                    self.err(
+                        Diagnostic::error("E0602", format!("`{verb}` takes one wall"), a.span, "")
+                            .with_help(format!("write `at 0.5 s: {verb} gate`")),
+                    );
                     return;
                 };
                 let Some(&wi) = wall_index.get(&w.name) else {
-                    self.unknown_ref("wall", w, wall_names, &format!("wall {} = plane {{ … }}", w.name));
+                    self.unknown_ref(
+                        "wall",
+                        w,
+                        wall_names,
+                        &format!("wall {} = plane {{ … }}", w.name),
+                    );
                     return;
                 };
                 if verb != "remove" && walls.get(wi).is_some_and(|x| x.motion.is_none()) {
-                    self.err(Diagnostic::error("E0602", format!("wall `{}` has no motion to {verb}", w.name), w.span, "").with_help("give the wall `motion = rotate { … }` or `translate { … }`"));
+                    self.err(
+                        Diagnostic::error(
+                            "E0602",
+                            format!("wall `{}` has no motion to {verb}", w.name),
+                            w.span,
+                            "",
+                        )
+                        .with_help("give the wall `motion = rotate { … }` or `translate { … }`"),
+                    );
                     return;
                 }
                 let action = match verb {
@@ -1633,13 +2960,28 @@ impl Ctx {
     fn study(&mut self, s: &Named<&Decl>, params: &[&Decl], env: &dyn Env) {
         let Some(body) = &s.item.body else { return };
         let what = format!("study `{}`", s.name.name);
-        let f = Fields::new(body, &what, decl_span(s.item), &["measure"], &["vary", "chart"], &mut self.diags);
-        let pnames: Vec<String> = params.iter().filter_map(|d| d.name.as_ref().map(|n| n.name.clone())).collect();
+        let f = Fields::new(
+            body,
+            &what,
+            decl_span(s.item),
+            &["measure"],
+            &["vary", "chart"],
+            &mut self.diags,
+        );
+        let pnames: Vec<String> = params
+            .iter()
+            .filter_map(|d| d.name.as_ref().map(|n| n.name.clone()))
+            .collect();
         let mut varied: Vec<String> = vec![];
         for v in f.blocks("vary") {
             for fl in v.body.fields() {
                 if !pnames.contains(&fl.key.name) {
-                    self.unknown_ref("parameter", &fl.key, &pnames, &format!("param {} = …", fl.key.name));
+                    self.unknown_ref(
+                        "parameter",
+                        &fl.key,
+                        &pnames,
+                        &format!("param {} = …", fl.key.name),
+                    );
                     continue;
                 }
                 let declared = env.lookup(&fl.key).and_then(|r| r.ok());
@@ -1649,7 +2991,17 @@ impl Ctx {
                             if let Value::Expr(e) = it {
                                 match (eval(e, env), &declared) {
                                     (Ok(val), Some(dv)) if !same_kind(&val, dv) => {
-                                        self.err(Diagnostic::error("E0111", format!("`{}` is {}, but this value is {}", fl.key.name, dv.describe(), val.describe()), e.span, ""));
+                                        self.err(Diagnostic::error(
+                                            "E0111",
+                                            format!(
+                                                "`{}` is {}, but this value is {}",
+                                                fl.key.name,
+                                                dv.describe(),
+                                                val.describe()
+                                            ),
+                                            e.span,
+                                            "",
+                                        ));
                                     }
                                     (Err(d), _) => self.err(d),
                                     _ => {}
@@ -1658,15 +3010,36 @@ impl Ctx {
                         }
                         varied.push(fl.key.name.clone());
                     }
-                    v => self.err(Diagnostic::error("E0207", "a varied parameter takes a list of values", v.span(), "").with_help(format!("write `{} = [a, b, c]`", fl.key.name))),
+                    v => self.err(
+                        Diagnostic::error(
+                            "E0207",
+                            "a varied parameter takes a list of values",
+                            v.span(),
+                            "",
+                        )
+                        .with_help(format!("write `{} = [a, b, c]`", fl.key.name)),
+                    ),
                 }
             }
             for b in v.body.blocks() {
-                self.err(Diagnostic::error("E0207", "`vary` holds `param = [values]` fields", b.span, ""));
+                self.err(Diagnostic::error(
+                    "E0207",
+                    "`vary` holds `param = [values]` fields",
+                    b.span,
+                    "",
+                ));
             }
         }
         if varied.is_empty() {
-            self.err(Diagnostic::error("E0205", format!("{what} varies nothing"), decl_span(s.item), "").with_help("add `vary { restitution = [0.2, 0.5, 0.8] }`"));
+            self.err(
+                Diagnostic::error(
+                    "E0205",
+                    format!("{what} varies nothing"),
+                    decl_span(s.item),
+                    "",
+                )
+                .with_help("add `vary { restitution = [0.2, 0.5, 0.8] }`"),
+            );
         }
         let mut measures: Vec<String> = vec![];
         if let Some(m) = f.get("measure") {
@@ -1676,33 +3049,75 @@ impl Ctx {
             };
             for it in items {
                 match it {
-                    Value::Expr(Expr { kind: ExprKind::Var(id), .. }) => {
+                    Value::Expr(Expr {
+                        kind: ExprKind::Var(id),
+                        ..
+                    }) => {
                         if MEASURES.contains(&id.name.as_str()) {
                             measures.push(id.name.clone());
                         } else {
                             let hint = did_you_mean(&id.name, MEASURES.iter().copied());
-                            self.err(Diagnostic::error("E0603", format!("unknown measure `{}`", id.name), id.span, "").with_help(match hint {
-                                Some(h) => format!("did you mean `{h}`?"),
-                                None => format!("measures: {}", MEASURES.join(", ")),
-                            }));
+                            self.err(
+                                Diagnostic::error(
+                                    "E0603",
+                                    format!("unknown measure `{}`", id.name),
+                                    id.span,
+                                    "",
+                                )
+                                .with_help(match hint {
+                                    Some(h) => format!("did you mean `{h}`?"),
+                                    None => format!("measures: {}", MEASURES.join(", ")),
+                                }),
+                            );
                         }
                     }
-                    v => self.err(Diagnostic::error("E0207", "a measure is a name", v.span(), "")),
+                    v => self.err(Diagnostic::error(
+                        "E0207",
+                        "a measure is a name",
+                        v.span(),
+                        "",
+                    )),
                 }
             }
         } else {
             f.missing("measure", "[kinetic_energy_final_j]", &mut self.diags);
         }
         for ch in f.blocks("chart") {
-            let cf = Fields::new(&ch.body, format!("chart of {what}"), ch.kind.span, &["x", "y", "file", "log_x", "log_y"], &[], &mut self.diags);
+            let cf = Fields::new(
+                &ch.body,
+                format!("chart of {what}"),
+                ch.kind.span,
+                &["x", "y", "file", "log_x", "log_y"],
+                &[],
+                &mut self.diags,
+            );
             if let Some(x) = cf.name("x", Some("restitution"), &mut self.diags) {
                 if !varied.contains(&x.name) {
-                    self.err(Diagnostic::error("E0203", format!("the chart's `x` must be a varied parameter; `{}` is not varied", x.name), x.span, "").with_help(format!("varied: {}", varied.join(", "))));
+                    self.err(
+                        Diagnostic::error(
+                            "E0203",
+                            format!(
+                                "the chart's `x` must be a varied parameter; `{}` is not varied",
+                                x.name
+                            ),
+                            x.span,
+                            "",
+                        )
+                        .with_help(format!("varied: {}", varied.join(", "))),
+                    );
                 }
             }
             if let Some(y) = cf.name("y", Some("kinetic_energy_final_j"), &mut self.diags) {
                 if !measures.contains(&y.name) {
-                    self.err(Diagnostic::error("E0203", format!("the chart's `y` must be a measure of the study; `{}` is not measured", y.name), y.span, ""));
+                    self.err(Diagnostic::error(
+                        "E0203",
+                        format!(
+                            "the chart's `y` must be a measure of the study; `{}` is not measured",
+                            y.name
+                        ),
+                        y.span,
+                        "",
+                    ));
                 }
             }
             cf.string("file", Some("\"chart.svg\""), env, &mut self.diags);
@@ -1732,15 +3147,24 @@ fn placeholder(l: &Law) -> CheckedLaw {
 pub fn read_stl_vertices(path: &Path) -> Result<Vec<[f64; 3]>, String> {
     let bytes = std::fs::read(path).map_err(|e| e.to_string())?;
     let mut out: Vec<[f64; 3]> = vec![];
-    let is_ascii = bytes.starts_with(b"solid") && std::str::from_utf8(&bytes).map(|s| s.contains("facet")).unwrap_or(false);
+    let is_ascii = bytes.starts_with(b"solid")
+        && std::str::from_utf8(&bytes)
+            .map(|s| s.contains("facet"))
+            .unwrap_or(false);
     if is_ascii {
         let text = std::str::from_utf8(&bytes).map_err(|e| e.to_string())?;
         for (ln, line) in text.lines().enumerate() {
             let mut it = line.split_whitespace();
             if it.next() == Some("vertex") {
-                let v: Vec<f64> = it.map(|t| t.parse::<f64>()).collect::<Result<_, _>>().map_err(|_| format!("line {}: bad vertex", ln + 1))?;
+                let v: Vec<f64> = it
+                    .map(|t| t.parse::<f64>())
+                    .collect::<Result<_, _>>()
+                    .map_err(|_| format!("line {}: bad vertex", ln + 1))?;
                 if v.len() != 3 || v.iter().any(|x| !x.is_finite()) {
-                    return Err(format!("line {}: a vertex has three finite coordinates", ln + 1));
+                    return Err(format!(
+                        "line {}: a vertex has three finite coordinates",
+                        ln + 1
+                    ));
                 }
                 out.push([v[0], v[1], v[2]]);
             }
@@ -1751,7 +3175,9 @@ pub fn read_stl_vertices(path: &Path) -> Result<Vec<[f64; 3]>, String> {
         }
         let n = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as usize;
         if bytes.len() < 84 + n.saturating_mul(50) {
-            return Err(format!("binary STL announces {n} triangles but holds fewer"));
+            return Err(format!(
+                "binary STL announces {n} triangles but holds fewer"
+            ));
         }
         for t in 0..n {
             let base = 84 + t * 50 + 12;
@@ -1759,7 +3185,8 @@ pub fn read_stl_vertices(path: &Path) -> Result<Vec<[f64; 3]>, String> {
                 let mut v = [0.0; 3];
                 for (j, x) in v.iter_mut().enumerate() {
                     let o = base + k * 12 + j * 4;
-                    *x = f32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]) as f64;
+                    *x = f32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]])
+                        as f64;
                 }
                 if v.iter().any(|x| !x.is_finite()) {
                     return Err(format!("triangle {t} has a non-finite coordinate"));

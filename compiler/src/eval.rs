@@ -68,13 +68,52 @@ fn apply_unit(unit: &Option<Unit>) -> Result<(f64, Dim), Diagnostic> {
 
 /// An error for a dimension mismatch between two operands.
 pub fn mismatch(op: &str, a: Span, da: &str, b: Span, db: &str) -> Diagnostic {
-    Diagnostic::error("E0110", format!("cannot {op} {da} and {db}"), b, db.to_string())
-        .with_label(a, da.to_string())
-        .with_help("both sides must have the same dimension; check the units")
+    Diagnostic::error(
+        "E0110",
+        format!("cannot {op} {da} and {db}"),
+        b,
+        db.to_string(),
+    )
+    .with_label(a, da.to_string())
+    .with_help("both sides must have the same dimension; check the units")
+}
+
+/// Deepest recursion of [`eval`], parameters referring to parameters included: bounds the
+/// stack a case can use (a debug build spends ~10 KB a level; test threads have 2 MB).
+pub const MAX_EVAL_DEPTH: usize = 64;
+
+thread_local! {
+    static DEPTH: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+struct DepthGuard;
+
+impl Drop for DepthGuard {
+    fn drop(&mut self) {
+        DEPTH.with(|d| d.set(d.get().saturating_sub(1)));
+    }
 }
 
 /// Evaluates a constant expression.
 pub fn eval(e: &Expr, env: &dyn Env) -> R {
+    let depth = DEPTH.with(|d| {
+        d.set(d.get() + 1);
+        d.get()
+    });
+    let _guard = DepthGuard;
+    if depth > MAX_EVAL_DEPTH {
+        return Err(Diagnostic::error(
+            "E0004",
+            format!("value nested too deeply to evaluate (more than {MAX_EVAL_DEPTH} levels)"),
+            e.span,
+            "too deep",
+        )
+        .with_help("split it into parameters (`param NAME = …`) or simplify it"));
+    }
+    eval_inner(e, env)
+}
+
+fn eval_inner(e: &Expr, env: &dyn Env) -> R {
     let span = e.span;
     match &e.kind {
         ExprKind::Number { value, unit, .. } => {
@@ -94,7 +133,13 @@ pub fn eval(e: &Expr, env: &dyn Env) -> R {
                             match dim {
                                 None => dim = Some((d, it.span)),
                                 Some((d0, s0)) if d0 != d => {
-                                    return Err(mismatch("mix", s0, &d0.to_string(), it.span, &d.to_string()))
+                                    return Err(mismatch(
+                                        "mix",
+                                        s0,
+                                        &d0.to_string(),
+                                        it.span,
+                                        &d.to_string(),
+                                    ))
                                 }
                                 _ => {}
                             }
@@ -139,9 +184,16 @@ pub fn eval(e: &Expr, env: &dyn Env) -> R {
             let v = number(eval(expr, env)?, expr.span, env)?;
             match (op, v) {
                 (UnOp::Neg, CVal::Num(x, d)) => Ok(CVal::Num(-x, d)),
-                (UnOp::Neg, CVal::Tuple(x, d)) => Ok(CVal::Tuple(x.iter().map(|v| -v).collect(), d)),
+                (UnOp::Neg, CVal::Tuple(x, d)) => {
+                    Ok(CVal::Tuple(x.iter().map(|v| -v).collect(), d))
+                }
                 (UnOp::Not, CVal::Bool(b)) => Ok(CVal::Bool(!b)),
-                (_, v) => Err(Diagnostic::error("E0207", format!("this operator does not apply to {}", v.describe()), span, "")),
+                (_, v) => Err(Diagnostic::error(
+                    "E0207",
+                    format!("this operator does not apply to {}", v.describe()),
+                    span,
+                    "",
+                )),
             }
         }
         ExprKind::Binary { op, lhs, rhs } => {
@@ -149,7 +201,10 @@ pub fn eval(e: &Expr, env: &dyn Env) -> R {
             let b = number(eval(rhs, env)?, rhs.span, env)?;
             binary(*op, a, lhs.span, b, rhs.span, span)
         }
-        ExprKind::If { branches, otherwise } => {
+        ExprKind::If {
+            branches,
+            otherwise,
+        } => {
             for (c, v) in branches {
                 match eval(c, env)? {
                     CVal::Bool(true) => return eval(v, env),
@@ -157,7 +212,10 @@ pub fn eval(e: &Expr, env: &dyn Env) -> R {
                     other => {
                         return Err(Diagnostic::error(
                             "E0117",
-                            format!("a condition must be true or false, not {}", other.describe()),
+                            format!(
+                                "a condition must be true or false, not {}",
+                                other.describe()
+                            ),
                             c.span,
                             "",
                         ))
@@ -173,22 +231,40 @@ pub fn eval(e: &Expr, env: &dyn Env) -> R {
                 "y" => 1,
                 "z" => 2,
                 _ => {
-                    return Err(Diagnostic::error("E0207", format!("unknown component `{}`", member.name), member.span, "")
-                        .with_help("components are .x, .y and .z"))
+                    return Err(Diagnostic::error(
+                        "E0207",
+                        format!("unknown component `{}`", member.name),
+                        member.span,
+                        "",
+                    )
+                    .with_help("components are .x, .y and .z"))
                 }
             };
             match v {
                 CVal::Tuple(t, d) if idx < t.len() => Ok(CVal::Num(t[idx], d)),
-                v => Err(Diagnostic::error("E0207", format!("{} has no component `{}`", v.describe(), member.name), span, "")),
+                v => Err(Diagnostic::error(
+                    "E0207",
+                    format!("{} has no component `{}`", v.describe(), member.name),
+                    span,
+                    "",
+                )),
             }
         }
         ExprKind::Call { func, args } => {
             let mut vals = Vec::new();
             for a in args {
                 if let Some(n) = &a.name {
-                    return Err(Diagnostic::error("E0207", format!("`{}` takes no named arguments", func.name), n.span, ""));
+                    return Err(Diagnostic::error(
+                        "E0207",
+                        format!("`{}` takes no named arguments", func.name),
+                        n.span,
+                        "",
+                    ));
                 }
-                vals.push((number(eval(&a.value, env)?, a.value.span, env)?, a.value.span));
+                vals.push((
+                    number(eval(&a.value, env)?, a.value.span, env)?,
+                    a.value.span,
+                ));
             }
             call(func, &vals, span)
         }
@@ -202,8 +278,16 @@ fn overflow(span: Span) -> Diagnostic {
 fn scale(v: CVal, f: f64, d: Dim, span: Span) -> R {
     match v {
         CVal::Num(x, d0) => Ok(CVal::Num(x * f, d0.mul(d).ok_or_else(|| overflow(span))?)),
-        CVal::Tuple(x, d0) => Ok(CVal::Tuple(x.iter().map(|v| v * f).collect(), d0.mul(d).ok_or_else(|| overflow(span))?)),
-        v => Err(Diagnostic::error("E0207", format!("a unit cannot apply to {}", v.describe()), span, "")),
+        CVal::Tuple(x, d0) => Ok(CVal::Tuple(
+            x.iter().map(|v| v * f).collect(),
+            d0.mul(d).ok_or_else(|| overflow(span))?,
+        )),
+        v => Err(Diagnostic::error(
+            "E0207",
+            format!("a unit cannot apply to {}", v.describe()),
+            span,
+            "",
+        )),
     }
 }
 
@@ -213,11 +297,18 @@ fn number(v: CVal, span: Span, env: &dyn Env) -> R {
         CVal::Name(id) => {
             let names = env.names();
             let hint = did_you_mean(&id.name, names.iter().map(|s| s.as_str()));
-            Err(Diagnostic::error("E0203", format!("unknown name `{}`", id.name), span, "not a parameter")
-                .with_help(match hint {
-                    Some(h) => format!("did you mean `{h}`?"),
-                    None => "only parameters (`param NAME = …`) and `pi` can be used in arithmetic".into(),
-                }))
+            Err(Diagnostic::error(
+                "E0203",
+                format!("unknown name `{}`", id.name),
+                span,
+                "not a parameter",
+            )
+            .with_help(match hint {
+                Some(h) => format!("did you mean `{h}`?"),
+                None => {
+                    "only parameters (`param NAME = …`) and `pi` can be used in arithmetic".into()
+                }
+            }))
         }
         v => Ok(v),
     }
@@ -235,33 +326,59 @@ fn binary(op: BinOp, a: CVal, sa: Span, b: CVal, sb: Span, span: Span) -> R {
             let sign = if op == BinOp::Add { 1.0 } else { -1.0 };
             match (a, b) {
                 (Num(x, dx), Num(y, dy)) => {
-                    let d = same(dx, x, dy, y).ok_or_else(|| mismatch(opname, sa, &dx.to_string(), sb, &dy.to_string()))?;
+                    let d = same(dx, x, dy, y).ok_or_else(|| {
+                        mismatch(opname, sa, &dx.to_string(), sb, &dy.to_string())
+                    })?;
                     Ok(Num(x + sign * y, d))
                 }
                 (Tuple(x, dx), Tuple(y, dy)) if x.len() == y.len() => {
                     if dx != dy {
                         return Err(mismatch(opname, sa, &dx.to_string(), sb, &dy.to_string()));
                     }
-                    Ok(Tuple(x.iter().zip(&y).map(|(p, q)| p + sign * q).collect(), dx))
+                    Ok(Tuple(
+                        x.iter().zip(&y).map(|(p, q)| p + sign * q).collect(),
+                        dx,
+                    ))
                 }
-                (a, b) => Err(Diagnostic::error("E0114", format!("cannot {opname} {} and {}", a.describe(), b.describe()), span, "")),
+                (a, b) => Err(Diagnostic::error(
+                    "E0114",
+                    format!("cannot {opname} {} and {}", a.describe(), b.describe()),
+                    span,
+                    "",
+                )),
             }
         }
         BinOp::Mul | BinOp::Div => {
+            #[allow(clippy::type_complexity)]
             let (f, dop): (fn(f64, f64) -> f64, fn(Dim, Dim) -> Option<Dim>) = if op == BinOp::Mul {
                 (|x, y| x * y, |a, b| a.mul(b))
             } else {
                 (|x, y| x / y, |a, b| a.div(b))
             };
             match (a, b) {
-                (Num(x, dx), Num(y, dy)) => Ok(Num(f(x, y), dop(dx, dy).ok_or_else(|| overflow(span))?)),
-                (Tuple(x, dx), Num(y, dy)) => Ok(Tuple(x.iter().map(|p| f(*p, y)).collect(), dop(dx, dy).ok_or_else(|| overflow(span))?)),
-                (Num(x, dx), Tuple(y, dy)) if op == BinOp::Mul => {
-                    Ok(Tuple(y.iter().map(|q| x * q).collect(), dop(dx, dy).ok_or_else(|| overflow(span))?))
+                (Num(x, dx), Num(y, dy)) => {
+                    Ok(Num(f(x, y), dop(dx, dy).ok_or_else(|| overflow(span))?))
                 }
+                (Tuple(x, dx), Num(y, dy)) => Ok(Tuple(
+                    x.iter().map(|p| f(*p, y)).collect(),
+                    dop(dx, dy).ok_or_else(|| overflow(span))?,
+                )),
+                (Num(x, dx), Tuple(y, dy)) if op == BinOp::Mul => Ok(Tuple(
+                    y.iter().map(|q| x * q).collect(),
+                    dop(dx, dy).ok_or_else(|| overflow(span))?,
+                )),
                 (a, b) => Err(Diagnostic::error(
                     "E0114",
-                    format!("cannot {} {} and {}", if op == BinOp::Mul { "multiply" } else { "divide" }, a.describe(), b.describe()),
+                    format!(
+                        "cannot {} {} and {}",
+                        if op == BinOp::Mul {
+                            "multiply"
+                        } else {
+                            "divide"
+                        },
+                        a.describe(),
+                        b.describe()
+                    ),
                     span,
                     "",
                 )),
@@ -270,24 +387,40 @@ fn binary(op: BinOp, a: CVal, sa: Span, b: CVal, sb: Span, span: Span) -> R {
         BinOp::Pow => match (a, b) {
             (Num(x, dx), Num(y, dy)) => {
                 if !dy.is_none() {
-                    return Err(Diagnostic::error("E0112", format!("an exponent must be dimensionless, not a {dy}"), sb, ""));
+                    return Err(Diagnostic::error(
+                        "E0112",
+                        format!("an exponent must be dimensionless, not a {dy}"),
+                        sb,
+                        "",
+                    ));
                 }
                 let d = if dx.is_none() {
                     Dim::NONE
                 } else {
                     let r = Ratio::from_f64(y).ok_or_else(|| {
-                        Diagnostic::error("E0113", format!("cannot raise a {dx} to the power {y}"), sb, "not a simple fraction")
-                            .with_help("a quantity with a dimension needs a simple rational exponent")
+                        Diagnostic::error(
+                            "E0113",
+                            format!("cannot raise a {dx} to the power {y}"),
+                            sb,
+                            "not a simple fraction",
+                        )
+                        .with_help("a quantity with a dimension needs a simple rational exponent")
                     })?;
                     dx.powr(r).ok_or_else(|| overflow(span))?
                 };
                 Ok(Num(x.powf(y), d))
             }
-            (a, b) => Err(Diagnostic::error("E0114", format!("cannot raise {} to {}", a.describe(), b.describe()), span, "")),
+            (a, b) => Err(Diagnostic::error(
+                "E0114",
+                format!("cannot raise {} to {}", a.describe(), b.describe()),
+                span,
+                "",
+            )),
         },
         BinOp::Lt | BinOp::Le | BinOp::Gt | BinOp::Ge | BinOp::Eq | BinOp::Ne => match (a, b) {
             (Num(x, dx), Num(y, dy)) => {
-                same(dx, x, dy, y).ok_or_else(|| mismatch("compare", sa, &dx.to_string(), sb, &dy.to_string()))?;
+                same(dx, x, dy, y)
+                    .ok_or_else(|| mismatch("compare", sa, &dx.to_string(), sb, &dy.to_string()))?;
                 Ok(Bool(match op {
                     BinOp::Lt => x < y,
                     BinOp::Le => x <= y,
@@ -297,12 +430,28 @@ fn binary(op: BinOp, a: CVal, sa: Span, b: CVal, sb: Span, span: Span) -> R {
                     _ => x != y,
                 }))
             }
-            (Bool(x), Bool(y)) if matches!(op, BinOp::Eq | BinOp::Ne) => Ok(Bool((x == y) == (op == BinOp::Eq))),
-            (a, b) => Err(Diagnostic::error("E0114", format!("cannot compare {} and {}", a.describe(), b.describe()), span, "")),
+            (Bool(x), Bool(y)) if matches!(op, BinOp::Eq | BinOp::Ne) => {
+                Ok(Bool((x == y) == (op == BinOp::Eq)))
+            }
+            (a, b) => Err(Diagnostic::error(
+                "E0114",
+                format!("cannot compare {} and {}", a.describe(), b.describe()),
+                span,
+                "",
+            )),
         },
         BinOp::And | BinOp::Or => match (a, b) {
             (Bool(x), Bool(y)) => Ok(Bool(if op == BinOp::And { x && y } else { x || y })),
-            (a, b) => Err(Diagnostic::error("E0117", format!("`&&` and `||` need truth values, not {} and {}", a.describe(), b.describe()), span, "")),
+            (a, b) => Err(Diagnostic::error(
+                "E0117",
+                format!(
+                    "`&&` and `||` need truth values, not {} and {}",
+                    a.describe(),
+                    b.describe()
+                ),
+                span,
+                "",
+            )),
         },
     }
 }
@@ -324,7 +473,16 @@ fn call(func: &Ident, args: &[(CVal, Span)], span: Span) -> R {
     let name = func.name.as_str();
     let arity = |n: usize| -> Result<(), Diagnostic> {
         if args.len() != n {
-            Err(Diagnostic::error("E0115", format!("`{name}` takes {n} argument{}, not {}", if n == 1 { "" } else { "s" }, args.len()), span, ""))
+            Err(Diagnostic::error(
+                "E0115",
+                format!(
+                    "`{name}` takes {n} argument{}, not {}",
+                    if n == 1 { "" } else { "s" },
+                    args.len()
+                ),
+                span,
+                "",
+            ))
         } else {
             Ok(())
         }
@@ -332,20 +490,32 @@ fn call(func: &Ident, args: &[(CVal, Span)], span: Span) -> R {
     let scalar = |i: usize| -> Result<(f64, Dim), Diagnostic> {
         match &args[i].0 {
             CVal::Num(x, d) => Ok((*x, *d)),
-            v => Err(Diagnostic::error("E0114", format!("`{name}` needs a number, not {}", v.describe()), args[i].1, "")),
+            v => Err(Diagnostic::error(
+                "E0114",
+                format!("`{name}` needs a number, not {}", v.describe()),
+                args[i].1,
+                "",
+            )),
         }
     };
     let dimless = |i: usize| -> Result<f64, Diagnostic> {
         let (x, d) = scalar(i)?;
         if !d.is_none() {
-            return Err(Diagnostic::error("E0112", format!("`{name}` needs a dimensionless argument, not a {d}"), args[i].1, d.si()));
+            return Err(Diagnostic::error(
+                "E0112",
+                format!("`{name}` needs a dimensionless argument, not a {d}"),
+                args[i].1,
+                d.si(),
+            ));
         }
         Ok(x)
     };
     let root = |k: i64| -> R {
         arity(1)?;
         let (x, d) = scalar(0)?;
-        let d = d.powr(Ratio::new(1, k).unwrap_or(Ratio::ONE)).ok_or_else(|| overflow(span))?;
+        let d = d
+            .powr(Ratio::new(1, k).unwrap_or(Ratio::ONE))
+            .ok_or_else(|| overflow(span))?;
         Ok(CVal::Num(if k == 2 { x.sqrt() } else { x.cbrt() }, d))
     };
     match name {

@@ -30,7 +30,14 @@ pub enum Bound {
 
 impl<'a> Fields<'a> {
     /// Starts reading `body`; reports unknown, duplicate and misplaced entries.
-    pub fn new(body: &'a Body, what: impl Into<String>, owner: Span, fields: &[&str], blocks: &[&str], diags: &mut Vec<Diagnostic>) -> Self {
+    pub fn new(
+        body: &'a Body,
+        what: impl Into<String>,
+        owner: Span,
+        fields: &[&str],
+        blocks: &[&str],
+        diags: &mut Vec<Diagnostic>,
+    ) -> Self {
         let what = what.into();
         let mut seen: Vec<(&str, Span)> = Vec::new();
         for e in &body.entries {
@@ -38,23 +45,49 @@ impl<'a> Fields<'a> {
                 Entry::Field(f) => (f.key.name.as_str(), f.key.span, false),
                 Entry::Block(b) => (b.kind.name.as_str(), b.kind.span, true),
             };
-            let known = if is_block { blocks.contains(&name) } else { fields.contains(&name) };
+            let known = if is_block {
+                blocks.contains(&name)
+            } else {
+                fields.contains(&name)
+            };
             if !known {
-                let wrong_form = if is_block { fields.contains(&name) } else { blocks.contains(&name) };
+                let wrong_form = if is_block {
+                    fields.contains(&name)
+                } else {
+                    blocks.contains(&name)
+                };
                 let d = if wrong_form {
                     if is_block {
-                        Diagnostic::error("E0207", format!("`{name}` is a field of {what}: write `{name} = …`"), span, "written as a block")
+                        Diagnostic::error(
+                            "E0207",
+                            format!("`{name}` is a field of {what}: write `{name} = …`"),
+                            span,
+                            "written as a block",
+                        )
                     } else {
-                        Diagnostic::error("E0207", format!("`{name}` is a block of {what}: write `{name} {{ … }}`"), span, "written as a field")
+                        Diagnostic::error(
+                            "E0207",
+                            format!("`{name}` is a block of {what}: write `{name} {{ … }}`"),
+                            span,
+                            "written as a field",
+                        )
                     }
                 } else {
                     let all: Vec<&str> = fields.iter().chain(blocks).copied().collect();
                     let hint = did_you_mean(name, all.iter().copied());
-                    Diagnostic::error("E0204", format!("{what} has no {} `{name}`", if is_block { "block" } else { "field" }), span, "unknown")
-                        .with_help(match hint {
-                            Some(h) => format!("did you mean `{h}`?"),
-                            None => format!("known here: {}", all.join(", ")),
-                        })
+                    Diagnostic::error(
+                        "E0204",
+                        format!(
+                            "{what} has no {} `{name}`",
+                            if is_block { "block" } else { "field" }
+                        ),
+                        span,
+                        "unknown",
+                    )
+                    .with_help(match hint {
+                        Some(h) => format!("did you mean `{h}`?"),
+                        None => format!("known here: {}", all.join(", ")),
+                    })
                 };
                 diags.push(d);
                 continue;
@@ -62,8 +95,13 @@ impl<'a> Fields<'a> {
             if !is_block {
                 if let Some((_, first)) = seen.iter().find(|(n, _)| *n == name) {
                     diags.push(
-                        Diagnostic::error("E0206", format!("`{name}` is given twice in {what}"), span, "second value")
-                            .with_label(*first, "first value"),
+                        Diagnostic::error(
+                            "E0206",
+                            format!("`{name}` is given twice in {what}"),
+                            span,
+                            "second value",
+                        )
+                        .with_label(*first, "first value"),
                     );
                 }
                 seen.push((name, span));
@@ -85,13 +123,23 @@ impl<'a> Fields<'a> {
     /// Reports a missing required field.
     pub fn missing(&self, key: &str, example: &str, diags: &mut Vec<Diagnostic>) {
         diags.push(
-            Diagnostic::error("E0205", format!("{} needs `{key}`", self.what), self.owner, format!("`{key}` missing"))
-                .with_help(format!("add `{key} = {example}`")),
+            Diagnostic::error(
+                "E0205",
+                format!("{} needs `{key}`", self.what),
+                self.owner,
+                format!("`{key}` missing"),
+            )
+            .with_help(format!("add `{key} = {example}`")),
         );
     }
 
     /// Evaluates a field's value as a constant, if it is an expression.
-    pub fn value(&self, key: &str, env: &dyn Env, diags: &mut Vec<Diagnostic>) -> Option<(CVal, Span)> {
+    pub fn value(
+        &self,
+        key: &str,
+        env: &dyn Env,
+        diags: &mut Vec<Diagnostic>,
+    ) -> Option<(CVal, Span)> {
         let f = self.get(key)?;
         match &f.value {
             Value::Expr(e) => match eval(e, env) {
@@ -102,7 +150,12 @@ impl<'a> Fields<'a> {
                 }
             },
             other => {
-                diags.push(Diagnostic::error("E0207", format!("`{key}` of {} takes a single value", self.what), other.span(), "not a single value"));
+                diags.push(Diagnostic::error(
+                    "E0207",
+                    format!("`{key}` of {} takes a single value", self.what),
+                    other.span(),
+                    "not a single value",
+                ));
                 None
             }
         }
@@ -113,14 +166,33 @@ impl<'a> Fields<'a> {
     fn misspelt_param(&self, v: &CVal, env: &dyn Env, diags: &mut Vec<Diagnostic>) -> bool {
         let CVal::Name(id) = v else { return false };
         let names = env.names();
-        let Some(h) = did_you_mean(&id.name, names.iter().map(|s| s.as_str())) else { return false };
-        diags.push(Diagnostic::error("E0203", format!("unknown name `{}`", id.name), id.span, "not a parameter").with_help(format!("did you mean `{h}`?")));
+        let Some(h) = did_you_mean(&id.name, names.iter().map(|s| s.as_str())) else {
+            return false;
+        };
+        diags.push(
+            Diagnostic::error(
+                "E0203",
+                format!("unknown name `{}`", id.name),
+                id.span,
+                "not a parameter",
+            )
+            .with_help(format!("did you mean `{h}`?")),
+        );
         true
     }
 
     /// A scalar of dimension `dim` in SI, range-checked.
     #[allow(clippy::too_many_arguments)]
-    pub fn num(&self, key: &str, dim: Dim, lo: Bound, hi: Bound, required: Option<&str>, env: &dyn Env, diags: &mut Vec<Diagnostic>) -> Option<f64> {
+    pub fn num(
+        &self,
+        key: &str,
+        dim: Dim,
+        lo: Bound,
+        hi: Bound,
+        required: Option<&str>,
+        env: &dyn Env,
+        diags: &mut Vec<Diagnostic>,
+    ) -> Option<f64> {
         let Some((v, span)) = self.value(key, env, diags) else {
             if let (Some(ex), None) = (required, self.get(key)) {
                 self.missing(key, ex, diags);
@@ -138,8 +210,13 @@ impl<'a> Fields<'a> {
             }
             other => {
                 diags.push(
-                    Diagnostic::error("E0207", format!("`{key}` must be a {dim}, not {}", other.describe()), span, other.describe())
-                        .with_help(format!("write a number with a unit of {}", dim.si())),
+                    Diagnostic::error(
+                        "E0207",
+                        format!("`{key}` must be a {dim}, not {}", other.describe()),
+                        span,
+                        other.describe(),
+                    )
+                    .with_help(format!("write a number with a unit of {}", dim.si())),
                 );
                 return None;
             }
@@ -150,7 +227,15 @@ impl<'a> Fields<'a> {
 
     /// A whole number ≥ `min`, at most `max`.
     #[allow(clippy::too_many_arguments)]
-    pub fn int(&self, key: &str, min: u64, max: u64, required: Option<&str>, env: &dyn Env, diags: &mut Vec<Diagnostic>) -> Option<u64> {
+    pub fn int(
+        &self,
+        key: &str,
+        min: u64,
+        max: u64,
+        required: Option<&str>,
+        env: &dyn Env,
+        diags: &mut Vec<Diagnostic>,
+    ) -> Option<u64> {
         let Some((v, span)) = self.value(key, env, diags) else {
             if let (Some(ex), None) = (required, self.get(key)) {
                 self.missing(key, ex, diags);
@@ -164,7 +249,15 @@ impl<'a> Fields<'a> {
     }
 
     /// A tuple of `n` numbers of dimension `dim`.
-    pub fn tuple(&self, key: &str, n: usize, dim: Dim, required: Option<&str>, env: &dyn Env, diags: &mut Vec<Diagnostic>) -> Option<Vec<f64>> {
+    pub fn tuple(
+        &self,
+        key: &str,
+        n: usize,
+        dim: Dim,
+        required: Option<&str>,
+        env: &dyn Env,
+        diags: &mut Vec<Diagnostic>,
+    ) -> Option<Vec<f64>> {
         let Some((v, span)) = self.value(key, env, diags) else {
             if let (Some(ex), None) = (required, self.get(key)) {
                 self.missing(key, ex, diags);
@@ -178,12 +271,25 @@ impl<'a> Fields<'a> {
     }
 
     /// A 3-vector of dimension `dim`.
-    pub fn vec3(&self, key: &str, dim: Dim, required: Option<&str>, env: &dyn Env, diags: &mut Vec<Diagnostic>) -> Option<[f64; 3]> {
-        self.tuple(key, 3, dim, required, env, diags).map(|v| [v[0], v[1], v[2]])
+    pub fn vec3(
+        &self,
+        key: &str,
+        dim: Dim,
+        required: Option<&str>,
+        env: &dyn Env,
+        diags: &mut Vec<Diagnostic>,
+    ) -> Option<[f64; 3]> {
+        self.tuple(key, 3, dim, required, env, diags)
+            .map(|v| [v[0], v[1], v[2]])
     }
 
     /// A bare name (a reference to a material, shape, …, or a keyword value).
-    pub fn name(&self, key: &str, required: Option<&str>, diags: &mut Vec<Diagnostic>) -> Option<Ident> {
+    pub fn name(
+        &self,
+        key: &str,
+        required: Option<&str>,
+        diags: &mut Vec<Diagnostic>,
+    ) -> Option<Ident> {
         let Some(f) = self.get(key) else {
             if let Some(ex) = required {
                 self.missing(key, ex, diags);
@@ -194,19 +300,42 @@ impl<'a> Fields<'a> {
             Value::Expr(e) => match &e.kind {
                 dem_grammar::ast::ExprKind::Var(id) => Some(id.clone()),
                 _ => {
-                    diags.push(Diagnostic::error("E0207", format!("`{key}` of {} must be a name", self.what), e.span, "not a name").with_help(required.map(|r| format!("for example `{key} = {r}`")).unwrap_or_default()));
+                    diags.push(
+                        Diagnostic::error(
+                            "E0207",
+                            format!("`{key}` of {} must be a name", self.what),
+                            e.span,
+                            "not a name",
+                        )
+                        .with_help(
+                            required
+                                .map(|r| format!("for example `{key} = {r}`"))
+                                .unwrap_or_default(),
+                        ),
+                    );
                     None
                 }
             },
             other => {
-                diags.push(Diagnostic::error("E0207", format!("`{key}` of {} must be a name", self.what), other.span(), "not a name"));
+                diags.push(Diagnostic::error(
+                    "E0207",
+                    format!("`{key}` of {} must be a name", self.what),
+                    other.span(),
+                    "not a name",
+                ));
                 None
             }
         }
     }
 
     /// A string.
-    pub fn string(&self, key: &str, required: Option<&str>, env: &dyn Env, diags: &mut Vec<Diagnostic>) -> Option<(String, Span)> {
+    pub fn string(
+        &self,
+        key: &str,
+        required: Option<&str>,
+        env: &dyn Env,
+        diags: &mut Vec<Diagnostic>,
+    ) -> Option<(String, Span)> {
         let Some((v, span)) = self.value(key, env, diags) else {
             if let (Some(ex), None) = (required, self.get(key)) {
                 self.missing(key, ex, diags);
@@ -216,7 +345,15 @@ impl<'a> Fields<'a> {
         match v {
             CVal::Str(s) => Some((s, span)),
             other => {
-                diags.push(Diagnostic::error("E0207", format!("`{key}` must be a string, not {}", other.describe()), span, "").with_help(format!("write `{key} = \"…\"`")));
+                diags.push(
+                    Diagnostic::error(
+                        "E0207",
+                        format!("`{key}` must be a string, not {}", other.describe()),
+                        span,
+                        "",
+                    )
+                    .with_help(format!("write `{key} = \"…\"`")),
+                );
                 None
             }
         }
@@ -228,7 +365,12 @@ impl<'a> Fields<'a> {
         match v {
             CVal::Bool(b) => Some(b),
             other => {
-                diags.push(Diagnostic::error("E0207", format!("`{key}` must be true or false, not {}", other.describe()), span, ""));
+                diags.push(Diagnostic::error(
+                    "E0207",
+                    format!("`{key}` must be true or false, not {}", other.describe()),
+                    span,
+                    "",
+                ));
                 None
             }
         }
@@ -237,12 +379,24 @@ impl<'a> Fields<'a> {
 
 /// An error for a value of the wrong dimension.
 pub fn wrong_dim(key: &str, what: &str, want: Dim, got: Dim, span: Span) -> Diagnostic {
-    Diagnostic::error("E0111", format!("`{key}` of {what} must be a {want}, but this is a {got}"), span, format!("{got}"))
-        .with_help(format!("write it in units of {}", want.si()))
+    Diagnostic::error(
+        "E0111",
+        format!("`{key}` of {what} must be a {want}, but this is a {got}"),
+        span,
+        format!("{got}"),
+    )
+    .with_help(format!("write it in units of {}", want.si()))
 }
 
 /// Checks `lo ≤/< x ≤/< hi`.
-pub fn check_range(key: &str, x: f64, lo: Bound, hi: Bound, span: Span, diags: &mut Vec<Diagnostic>) -> Option<()> {
+pub fn check_range(
+    key: &str,
+    x: f64,
+    lo: Bound,
+    hi: Bound,
+    span: Span,
+    diags: &mut Vec<Diagnostic>,
+) -> Option<()> {
     let ok_lo = match lo {
         Bound::None => true,
         Bound::Incl(v) => x >= v,
@@ -275,7 +429,12 @@ pub fn check_range(key: &str, x: f64, lo: Bound, hi: Bound, span: Span, diags: &
     } else {
         format!("in {l}, {h}")
     };
-    diags.push(Diagnostic::error("E0301", format!("`{key}` must be {range}; this is {}", fmt_num(x)), span, "out of range"));
+    diags.push(Diagnostic::error(
+        "E0301",
+        format!("`{key}` must be {range}; this is {}", fmt_num(x)),
+        span,
+        "out of range",
+    ));
     None
 }
 
@@ -289,33 +448,74 @@ pub fn fmt_num(x: f64) -> String {
 }
 
 /// A whole number in [min, max].
-pub fn to_int(key: &str, v: &CVal, span: Span, min: u64, max: u64, diags: &mut Vec<Diagnostic>) -> Option<u64> {
+pub fn to_int(
+    key: &str,
+    v: &CVal,
+    span: Span,
+    min: u64,
+    max: u64,
+    diags: &mut Vec<Diagnostic>,
+) -> Option<u64> {
     match v {
         CVal::Num(x, d) if d.is_none() => {
             if x.fract() != 0.0 || !x.is_finite() {
-                diags.push(Diagnostic::error("E0207", format!("`{key}` must be a whole number, not {}", fmt_num(*x)), span, "not whole"));
+                diags.push(Diagnostic::error(
+                    "E0207",
+                    format!("`{key}` must be a whole number, not {}", fmt_num(*x)),
+                    span,
+                    "not whole",
+                ));
                 return None;
             }
             if *x < min as f64 {
-                diags.push(Diagnostic::error("E0301", format!("`{key}` must be at least {min}; this is {}", fmt_num(*x)), span, "too small"));
+                diags.push(Diagnostic::error(
+                    "E0301",
+                    format!("`{key}` must be at least {min}; this is {}", fmt_num(*x)),
+                    span,
+                    "too small",
+                ));
                 return None;
             }
             if *x > max as f64 {
-                diags.push(Diagnostic::error("E0302", format!("`{key}` is {}, more than the limit of {}", fmt_num(*x), fmt_num(max as f64)), span, "too large")
-                    .with_help("dem refuses sizes it could not allocate; reduce the value"));
+                diags.push(
+                    Diagnostic::error(
+                        "E0302",
+                        format!(
+                            "`{key}` is {}, more than the limit of {}",
+                            fmt_num(*x),
+                            fmt_num(max as f64)
+                        ),
+                        span,
+                        "too large",
+                    )
+                    .with_help("dem refuses sizes it could not allocate; reduce the value"),
+                );
                 return None;
             }
             Some(*x as u64)
         }
         other => {
-            diags.push(Diagnostic::error("E0207", format!("`{key}` must be a whole number, not {}", other.describe()), span, ""));
+            diags.push(Diagnostic::error(
+                "E0207",
+                format!("`{key}` must be a whole number, not {}", other.describe()),
+                span,
+                "",
+            ));
             None
         }
     }
 }
 
 /// A tuple of `n` numbers of dimension `dim`.
-pub fn to_tuple(key: &str, what: &str, v: &CVal, span: Span, n: usize, dim: Dim, diags: &mut Vec<Diagnostic>) -> Option<Vec<f64>> {
+pub fn to_tuple(
+    key: &str,
+    what: &str,
+    v: &CVal,
+    span: Span,
+    n: usize,
+    dim: Dim,
+    diags: &mut Vec<Diagnostic>,
+) -> Option<Vec<f64>> {
     match v {
         CVal::Tuple(t, d) if t.len() == n => {
             if *d != dim && !(d.is_none() && t.iter().all(|x| *x == 0.0)) {
@@ -323,18 +523,40 @@ pub fn to_tuple(key: &str, what: &str, v: &CVal, span: Span, n: usize, dim: Dim,
                 return None;
             }
             if t.iter().any(|x| !x.is_finite()) {
-                diags.push(Diagnostic::error("E0301", format!("`{key}` has a component that is not finite"), span, ""));
+                diags.push(Diagnostic::error(
+                    "E0301",
+                    format!("`{key}` has a component that is not finite"),
+                    span,
+                    "",
+                ));
                 return None;
             }
             Some(t.clone())
         }
         CVal::Tuple(t, _) => {
-            diags.push(Diagnostic::error("E0207", format!("`{key}` needs {n} components, not {}", t.len()), span, ""));
+            diags.push(Diagnostic::error(
+                "E0207",
+                format!("`{key}` needs {n} components, not {}", t.len()),
+                span,
+                "",
+            ));
             None
         }
         other => {
-            let example = if n == 3 { format!("(0, 0, 0) {}", dim.si()) } else { format!("a tuple of {n}") };
-            diags.push(Diagnostic::error("E0207", format!("`{key}` must be a tuple of {n}, not {}", other.describe()), span, "").with_help(format!("for example `{key} = {example}`")));
+            let example = if n == 3 {
+                format!("(0, 0, 0) {}", dim.si())
+            } else {
+                format!("a tuple of {n}")
+            };
+            diags.push(
+                Diagnostic::error(
+                    "E0207",
+                    format!("`{key}` must be a tuple of {n}, not {}", other.describe()),
+                    span,
+                    "",
+                )
+                .with_help(format!("for example `{key} = {example}`")),
+            );
             None
         }
     }

@@ -19,7 +19,10 @@ use dem_grammar::Diagnostic;
 pub fn check_source(bytes: &[u8], opts: &Options) -> Checked {
     match dem_grammar::parse_bytes(bytes) {
         Ok(file) => check(&file, opts),
-        Err(d) => Checked { diagnostics: vec![d], ..Default::default() },
+        Err(d) => Checked {
+            diagnostics: vec![d],
+            ..Default::default()
+        },
     }
 }
 

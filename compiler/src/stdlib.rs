@@ -9,13 +9,34 @@ use std::sync::OnceLock;
 
 /// The embedded sources: (path under `stdlib/`, text).
 pub const SOURCES: &[(&str, &str)] = &[
-    ("contact/hertz_mindlin.dem", include_str!("../../stdlib/contact/hertz_mindlin.dem")),
-    ("contact/linear_spring_dashpot.dem", include_str!("../../stdlib/contact/linear_spring_dashpot.dem")),
-    ("contact/linear_spring_dashpot_history.dem", include_str!("../../stdlib/contact/linear_spring_dashpot_history.dem")),
-    ("drag/stokes.dem", include_str!("../../stdlib/drag/stokes.dem")),
-    ("drag/schiller_naumann.dem", include_str!("../../stdlib/drag/schiller_naumann.dem")),
-    ("drag/di_felice.dem", include_str!("../../stdlib/drag/di_felice.dem")),
-    ("lift/saffman.dem", include_str!("../../stdlib/lift/saffman.dem")),
+    (
+        "contact/hertz_mindlin.dem",
+        include_str!("../../stdlib/contact/hertz_mindlin.dem"),
+    ),
+    (
+        "contact/linear_spring_dashpot.dem",
+        include_str!("../../stdlib/contact/linear_spring_dashpot.dem"),
+    ),
+    (
+        "contact/linear_spring_dashpot_history.dem",
+        include_str!("../../stdlib/contact/linear_spring_dashpot_history.dem"),
+    ),
+    (
+        "drag/stokes.dem",
+        include_str!("../../stdlib/drag/stokes.dem"),
+    ),
+    (
+        "drag/schiller_naumann.dem",
+        include_str!("../../stdlib/drag/schiller_naumann.dem"),
+    ),
+    (
+        "drag/di_felice.dem",
+        include_str!("../../stdlib/drag/di_felice.dem"),
+    ),
+    (
+        "lift/saffman.dem",
+        include_str!("../../stdlib/lift/saffman.dem"),
+    ),
 ];
 
 /// A stdlib law with the file it came from.
@@ -36,7 +57,9 @@ pub fn laws() -> &'static [StdLaw] {
     LAWS.get_or_init(|| {
         let mut out = Vec::new();
         for (file, src) in SOURCES {
-            let Ok(parsed) = dem_grammar::parse(src) else { continue };
+            let Ok(parsed) = dem_grammar::parse(src) else {
+                continue;
+            };
             for item in parsed.items {
                 if let Item::Law(l) = item {
                     if let Ok(law) = check_law(&l) {

@@ -22,15 +22,27 @@ pub fn rayleigh_time(r: f64, rho: f64, young: f64, nu: f64) -> f64 {
 pub fn smallest_radius(scene: &Scene, shape: usize) -> f64 {
     match scene.shapes.get(shape).map(|s| &s.kind) {
         Some(ShapeKind::Sphere { radius }) => *radius,
-        Some(ShapeKind::Clump { spheres }) => spheres.iter().map(|s| s.radius).fold(f64::INFINITY, f64::min),
-        Some(ShapeKind::Ellipsoid { semi_axes } | ShapeKind::Superquadric { semi_axes, .. }) => semi_axes.iter().copied().fold(f64::INFINITY, f64::min),
+        Some(ShapeKind::Clump { spheres }) => spheres
+            .iter()
+            .map(|s| s.radius)
+            .fold(f64::INFINITY, f64::min),
+        Some(ShapeKind::Ellipsoid { semi_axes } | ShapeKind::Superquadric { semi_axes, .. }) => {
+            semi_axes.iter().copied().fold(f64::INFINITY, f64::min)
+        }
         Some(ShapeKind::Polyhedron { vertices }) => {
             let n = vertices.len().max(1) as f64;
             let c = [0, 1, 2].map(|i| vertices.iter().map(|v| v[i]).sum::<f64>() / n);
-            vertices.iter().map(|v| ((v[0] - c[0]).powi(2) + (v[1] - c[1]).powi(2) + (v[2] - c[2]).powi(2)).sqrt()).fold(f64::INFINITY, f64::min)
+            vertices
+                .iter()
+                .map(|v| {
+                    ((v[0] - c[0]).powi(2) + (v[1] - c[1]).powi(2) + (v[2] - c[2]).powi(2)).sqrt()
+                })
+                .fold(f64::INFINITY, f64::min)
         }
         // A multi-sphere stand-in is at least as fine as its base's smallest feature.
-        Some(ShapeKind::ClumpOf { base, spheres }) => smallest_radius(scene, *base) / (*spheres as f64).cbrt().max(1.0),
+        Some(ShapeKind::ClumpOf { base, spheres }) => {
+            smallest_radius(scene, *base) / (*spheres as f64).cbrt().max(1.0)
+        }
         None => f64::INFINITY,
     }
 }
@@ -43,7 +55,12 @@ pub fn min_rayleigh(scene: &Scene) -> Option<(f64, String)> {
         .filter_map(|g| {
             let m = scene.materials.get(g.material)?;
             let r = smallest_radius(scene, g.shape);
-            r.is_finite().then(|| (rayleigh_time(r, m.density, m.young, m.poisson), g.name.clone()))
+            r.is_finite().then(|| {
+                (
+                    rayleigh_time(r, m.density, m.young, m.poisson),
+                    g.name.clone(),
+                )
+            })
         })
         .min_by(|a, b| a.0.total_cmp(&b.0))
 }

@@ -26,6 +26,8 @@ fn gcd(a: i64, b: i64) -> i128 {
 /// Largest exponent magnitude and denominator accepted, so that arithmetic cannot overflow.
 const MAX_EXP: i64 = 1_000_000;
 
+// Checked arithmetic returns `Option`, so these are methods rather than the std operator traits.
+#[allow(clippy::should_implement_trait)]
 impl Ratio {
     /// Zero.
     pub const ZERO: Ratio = Ratio { num: 0, den: 1 };
@@ -47,7 +49,10 @@ impl Ratio {
         if n.abs() > MAX_EXP as i128 || d > MAX_EXP as i128 {
             return None;
         }
-        Some(Ratio { num: n as i64, den: d as i64 })
+        Some(Ratio {
+            num: n as i64,
+            den: d as i64,
+        })
     }
     /// An integer.
     pub fn int(n: i64) -> Ratio {
@@ -55,7 +60,12 @@ impl Ratio {
     }
     /// Sum.
     pub fn add(self, o: Ratio) -> Option<Ratio> {
-        Ratio::new(self.num.checked_mul(o.den)?.checked_add(o.num.checked_mul(self.den)?)?, self.den.checked_mul(o.den)?)
+        Ratio::new(
+            self.num
+                .checked_mul(o.den)?
+                .checked_add(o.num.checked_mul(self.den)?)?,
+            self.den.checked_mul(o.den)?,
+        )
     }
     /// Product.
     pub fn mul(self, o: Ratio) -> Option<Ratio> {
@@ -63,7 +73,10 @@ impl Ratio {
     }
     /// Negation.
     pub fn neg(self) -> Ratio {
-        Ratio { num: -self.num, den: self.den }
+        Ratio {
+            num: -self.num,
+            den: self.den,
+        }
     }
     /// Whether zero.
     pub fn is_zero(self) -> bool {
@@ -99,7 +112,12 @@ impl fmt::Display for Ratio {
 }
 
 /// Names of the base dimensions, in order, with their SI base units.
-pub const BASE: [(&str, &str); 4] = [("mass", "kg"), ("length", "m"), ("time", "s"), ("temperature", "K")];
+pub const BASE: [(&str, &str); 4] = [
+    ("mass", "kg"),
+    ("length", "m"),
+    ("time", "s"),
+    ("temperature", "K"),
+];
 
 /// A physical dimension: exponents of mass, length, time and temperature.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -111,13 +129,19 @@ impl Default for Ratio {
     }
 }
 
+#[allow(clippy::should_implement_trait)]
 impl Dim {
     /// Dimensionless.
     pub const NONE: Dim = Dim([Ratio::ZERO; 4]);
 
     /// From integer exponents of M, L, T, Θ.
     pub const fn of(m: i64, l: i64, t: i64, k: i64) -> Dim {
-        Dim([Ratio { num: m, den: 1 }, Ratio { num: l, den: 1 }, Ratio { num: t, den: 1 }, Ratio { num: k, den: 1 }])
+        Dim([
+            Ratio { num: m, den: 1 },
+            Ratio { num: l, den: 1 },
+            Ratio { num: t, den: 1 },
+            Ratio { num: k, den: 1 },
+        ])
     }
     /// Product of dimensions.
     pub fn mul(self, o: Dim) -> Option<Dim> {
@@ -174,7 +198,11 @@ const NAMED: &[(Dim, &str, &str)] = &[
 impl fmt::Display for Dim {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         if let Some((_, name, unit)) = NAMED.iter().find(|(d, _, _)| d == self) {
-            return if *unit == "1" { write!(f, "{name}") } else { write!(f, "{name} ({unit})") };
+            return if *unit == "1" {
+                write!(f, "{name}")
+            } else {
+                write!(f, "{name} ({unit})")
+            };
         }
         write!(f, "{}", self.si())
     }
@@ -214,7 +242,12 @@ struct UnitDef {
 }
 
 const fn u(symbol: &'static str, factor: f64, dim: Dim, prefixable: bool) -> UnitDef {
-    UnitDef { symbol, factor, dim, prefixable }
+    UnitDef {
+        symbol,
+        factor,
+        dim,
+        prefixable,
+    }
 }
 
 const PI: f64 = std::f64::consts::PI;
@@ -287,8 +320,8 @@ pub fn lookup(symbol: &str) -> Option<(f64, Dim)> {
 fn suggestion_pool() -> Vec<String> {
     let mut v: Vec<String> = UNITS.iter().map(|d| d.symbol.to_string()).collect();
     for s in [
-        "mm", "um", "µm", "nm", "cm", "km", "mg", "kg", "ms", "us", "µs", "ns", "kN", "mN", "kPa", "MPa",
-        "GPa", "mbar", "kJ", "mJ", "kW", "kHz", "mL", "cP", "mPa",
+        "mm", "um", "µm", "nm", "cm", "km", "mg", "kg", "ms", "us", "µs", "ns", "kN", "mN", "kPa",
+        "MPa", "GPa", "mbar", "kJ", "mJ", "kW", "kHz", "mL", "cP", "mPa",
     ] {
         v.push(s.to_string());
     }
@@ -296,7 +329,10 @@ fn suggestion_pool() -> Vec<String> {
 }
 
 /// The closest of `candidates` to `name`, if any is close enough to be a likely typo.
-pub fn did_you_mean<'a, I: IntoIterator<Item = &'a str>>(name: &str, candidates: I) -> Option<String> {
+pub fn did_you_mean<'a, I: IntoIterator<Item = &'a str>>(
+    name: &str,
+    candidates: I,
+) -> Option<String> {
     let limit = (name.chars().count() / 3).max(1);
     let lower = name.to_lowercase();
     let mut best: Option<(usize, &str)> = None;
@@ -304,7 +340,11 @@ pub fn did_you_mean<'a, I: IntoIterator<Item = &'a str>>(name: &str, candidates:
         if c == name {
             continue;
         }
-        let d = if c.to_lowercase() == lower { 0 } else { strsim::damerau_levenshtein(name, c) };
+        let d = if c.to_lowercase() == lower {
+            0
+        } else {
+            strsim::damerau_levenshtein(name, c)
+        };
         if d <= limit && best.is_none_or(|(bd, _)| d < bd) {
             best = Some((d, c));
         }
@@ -332,7 +372,12 @@ pub fn resolve(unit: &Unit) -> Result<(f64, Dim), Diagnostic> {
         let Some((fac, d)) = lookup(&f.symbol) else {
             let pool = suggestion_pool();
             let hint = did_you_mean(&f.symbol, pool.iter().map(|s| s.as_str()));
-            let mut diag = Diagnostic::error("E0101", format!("unknown unit `{}`", f.symbol), sym_span(f), "not a unit dem knows");
+            let mut diag = Diagnostic::error(
+                "E0101",
+                format!("unknown unit `{}`", f.symbol),
+                sym_span(f),
+                "not a unit dem knows",
+            );
             diag = match hint {
                 Some(h) => diag.with_help(format!("did you mean `{h}`?")),
                 None => diag.with_help(
@@ -353,10 +398,9 @@ pub fn resolve(unit: &Unit) -> Result<(f64, Dim), Diagnostic> {
             e = e.neg();
         }
         factor *= fac.powf(e.to_f64());
-        dim = d
-            .powr(e)
-            .and_then(|de| dim.mul(de))
-            .ok_or_else(|| Diagnostic::error("E0102", "unit exponent out of range", f.span, "too large"))?;
+        dim = d.powr(e).and_then(|de| dim.mul(de)).ok_or_else(|| {
+            Diagnostic::error("E0102", "unit exponent out of range", f.span, "too large")
+        })?;
     }
     if unit.reciprocal {
         factor = 1.0 / factor;

@@ -28,7 +28,11 @@ schedule {
 
 /// `src` with `from` (which must occur exactly once) replaced by `to`.
 fn replace(src: &str, from: &str, to: &str) -> String {
-    assert_eq!(src.matches(from).count(), 1, "`{from}` must occur exactly once in:\n{src}");
+    assert_eq!(
+        src.matches(from).count(),
+        1,
+        "`{from}` must occur exactly once in:\n{src}"
+    );
     src.replacen(from, to, 1)
 }
 
@@ -54,7 +58,13 @@ fn listing(src: &str, c: &Checked) -> String {
     let mut s = String::new();
     for d in &c.diagnostics {
         let sp = d.span();
-        s.push_str(&format!("  {} {:?} at {:?} help={:?}\n", d.code, d.message, src.get(sp.start..sp.end), d.help));
+        s.push_str(&format!(
+            "  {} {:?} at {:?} help={:?}\n",
+            d.code,
+            d.message,
+            src.get(sp.start..sp.end),
+            d.help
+        ));
     }
     for (t, d) in &c.override_diagnostics {
         s.push_str(&format!("  --set {t}: {} {:?}\n", d.code, d.message));
@@ -65,19 +75,37 @@ fn listing(src: &str, c: &Checked) -> String {
 /// The text the diagnostic's primary span covers.
 fn slice<'a>(src: &'a str, d: &Diagnostic) -> &'a str {
     let sp = d.span();
-    src.get(sp.start..sp.end).unwrap_or_else(|| panic!("span {sp:?} of {} is not within the source", d.code))
+    src.get(sp.start..sp.end)
+        .unwrap_or_else(|| panic!("span {sp:?} of {} is not within the source", d.code))
 }
 
 /// The one diagnostic with `code`; checks its message (substring) and the text it points at.
 fn expect_in(src: &str, c: &Checked, code: &str, message: &str, at: &str) -> Diagnostic {
     let found: Vec<&Diagnostic> = c.diagnostics.iter().filter(|d| d.code == code).collect();
-    assert!(!found.is_empty(), "expected {code} for:\n{src}\ngot:\n{}", listing(src, c));
+    assert!(
+        !found.is_empty(),
+        "expected {code} for:\n{src}\ngot:\n{}",
+        listing(src, c)
+    );
     let d = found
         .iter()
         .find(|d| d.message.contains(message))
-        .unwrap_or_else(|| panic!("no {code} whose message contains {message:?}; got:\n{}", listing(src, c)));
-    assert_eq!(slice(src, d), at, "{code} points at the wrong text; got:\n{}", listing(src, c));
-    assert!(c.scene.is_none() || !d.is_error(), "a case with an error has no scene");
+        .unwrap_or_else(|| {
+            panic!(
+                "no {code} whose message contains {message:?}; got:\n{}",
+                listing(src, c)
+            )
+        });
+    assert_eq!(
+        slice(src, d),
+        at,
+        "{code} points at the wrong text; got:\n{}",
+        listing(src, c)
+    );
+    assert!(
+        c.scene.is_none() || !d.is_error(),
+        "a case with an error has no scene"
+    );
     (*d).clone()
 }
 
@@ -124,17 +152,30 @@ fn base_case_is_clean() {
 #[test]
 fn no_diagnostic_is_silent() {
     // E0000 marks an error already reported elsewhere; it must never reach the user.
-    for src in [base_with("param count = 100", "param count = 1 mmm"), base_with("count = count", "count = nope")] {
+    for src in [
+        base_with("param count = 100", "param count = 1 mmm"),
+        base_with("count = count", "count = nope"),
+    ] {
         let c = check(&src);
         assert!(!c.diagnostics.is_empty());
-        assert!(c.diagnostics.iter().all(|d| d.code != "E0000" && !d.message.is_empty()), "{}", listing(&src, &c));
+        assert!(
+            c.diagnostics
+                .iter()
+                .all(|d| d.code != "E0000" && !d.message.is_empty()),
+            "{}",
+            listing(&src, &c)
+        );
     }
 }
 
 #[test]
 fn several_errors_in_one_run() {
     let src = replace(
-        &replace(&base_with("poisson = 0.3", "poisson = 0.7"), "radius = 1 mm", "radius = 1 mmm"),
+        &replace(
+            &base_with("poisson = 0.3", "poisson = 0.7"),
+            "radius = 1 mm",
+            "radius = 1 mmm",
+        ),
         "material = glass\n",
         "material = glas\n",
     );
@@ -142,7 +183,11 @@ fn several_errors_in_one_run() {
     let c = check(&src);
     let codes: Vec<&str> = c.diagnostics.iter().map(|d| d.code).collect();
     for code in ["E0301", "E0101", "E0203", "E0111"] {
-        assert!(codes.contains(&code), "missing {code}:\n{}", listing(&src, &c));
+        assert!(
+            codes.contains(&code),
+            "missing {code}:\n{}",
+            listing(&src, &c)
+        );
     }
     assert!(c.scene.is_none());
     // Diagnostics come in source order.
@@ -196,7 +241,10 @@ fn e0002_not_utf8_and_nul() {
     let c = check_source(&bytes, &Options::default());
     assert_eq!(c.diagnostics.len(), 1);
     let d = &c.diagnostics[0];
-    assert_eq!((d.code, d.message.as_str()), ("E0002", "the file is not valid UTF-8 text"));
+    assert_eq!(
+        (d.code, d.message.as_str()),
+        ("E0002", "the file is not valid UTF-8 text")
+    );
     assert_eq!((d.span().start, d.span().end), (at, at + 1));
 
     let src = base_with("case t", "case t\0");
@@ -249,20 +297,35 @@ fn e0101_unknown_unit_with_suggestion() {
 #[test]
 fn e0102_unit_exponent() {
     let src = base_with("2500 kg/m^3", "2500 kg/m^0.1234567");
-    let d = expect(&src, "E0102", "unsupported exponent `0.1234567`", "m^0.1234567");
+    let d = expect(
+        &src,
+        "E0102",
+        "unsupported exponent `0.1234567`",
+        "m^0.1234567",
+    );
     assert!(help(&d).contains("m^(1/2)"));
     let src = base_with("2500 kg/m^3", "2500 kg/m^(1/0)");
     expect(&src, "E0102", "unsupported exponent", "m^(1/0)");
-    let src = base_with("param count = 100", "param x = (1 m^999999) * (1 m^999999)\nparam count = 100");
+    let src = base_with(
+        "param count = 100",
+        "param x = (1 m^999999) * (1 m^999999)\nparam count = 100",
+    );
     expect(&src, "E0102", "out of range", "(1 m^999999) * (1 m^999999)");
 }
 
 #[test]
 fn e0110_dimension_mismatch() {
-    let src = base_with("param count = 100", "param x = 1 mm + 1 s\nparam count = 100");
+    let src = base_with(
+        "param count = 100",
+        "param x = 1 mm + 1 s\nparam count = 100",
+    );
     let d = expect(&src, "E0110", "cannot add length (m) and time (s)", "1 s");
     // Both operands are labelled.
-    let texts: Vec<&str> = d.labels.iter().map(|l| &src[l.span.start..l.span.end]).collect();
+    let texts: Vec<&str> = d
+        .labels
+        .iter()
+        .map(|l| &src[l.span.start..l.span.end])
+        .collect();
     assert_eq!(texts, ["1 s", "1 mm"]);
     assert!(!d.labels[1].primary);
     // In a tuple.
@@ -273,60 +336,122 @@ fn e0110_dimension_mismatch() {
 #[test]
 fn e0111_wrong_dimension() {
     let src = base_with("2500 kg/m^3", "2500 kg");
-    let d = expect(&src, "E0111", "`density` of material `glass` must be a density (kg/m^3), but this is a mass (kg)", "2500 kg");
+    let d = expect(
+        &src,
+        "E0111",
+        "`density` of material `glass` must be a density (kg/m^3), but this is a mass (kg)",
+        "2500 kg",
+    );
     assert_eq!(help(&d), "write it in units of kg/m^3");
     let src = base_with("run 0.1 s", "run 0.1 m");
-    expect(&src, "E0111", "`run` of the schedule must be a time (s)", "0.1 m");
+    expect(
+        &src,
+        "E0111",
+        "`run` of the schedule must be a time (s)",
+        "0.1 m",
+    );
 }
 
 #[test]
 fn e0112_dimensional_exponent_or_argument() {
     let src = base_with("param count = 100", "param x = 2^(1 s)\nparam count = 100");
-    expect(&src, "E0112", "an exponent must be dimensionless, not a time (s)", "(1 s)");
+    expect(
+        &src,
+        "E0112",
+        "an exponent must be dimensionless, not a time (s)",
+        "(1 s)",
+    );
     let src = base_with("param count = 100", "param x = exp(1 m)\nparam count = 100");
-    expect(&src, "E0112", "`exp` needs a dimensionless argument, not a length (m)", "1 m");
+    expect(
+        &src,
+        "E0112",
+        "`exp` needs a dimensionless argument, not a length (m)",
+        "1 m",
+    );
 }
 
 #[test]
 fn e0113_irrational_power_of_a_dimension() {
     let src = base_with("param count = 100", "param x = (1 m)^pi\nparam count = 100");
-    let d = expect(&src, "E0113", "cannot raise a length (m) to the power 3.14159", "pi");
+    let d = expect(
+        &src,
+        "E0113",
+        "cannot raise a length (m) to the power 3.14159",
+        "pi",
+    );
     assert!(help(&d).contains("rational exponent"));
 }
 
 #[test]
 fn e0114_wrong_kind_of_operand() {
-    let src = base_with("param count = 100", "param x = \"a\" + 1\nparam count = 100");
-    expect(&src, "E0114", "cannot add a string and a number", "\"a\" + 1");
+    let src = base_with(
+        "param count = 100",
+        "param x = \"a\" + 1\nparam count = 100",
+    );
+    expect(
+        &src,
+        "E0114",
+        "cannot add a string and a number",
+        "\"a\" + 1",
+    );
 }
 
 #[test]
 fn e0115_wrong_argument_count() {
-    let src = base_with("param count = 100", "param x = sqrt(1, 2)\nparam count = 100");
-    expect(&src, "E0115", "`sqrt` takes 1 argument, not 2", "sqrt(1, 2)");
+    let src = base_with(
+        "param count = 100",
+        "param x = sqrt(1, 2)\nparam count = 100",
+    );
+    expect(
+        &src,
+        "E0115",
+        "`sqrt` takes 1 argument, not 2",
+        "sqrt(1, 2)",
+    );
 }
 
 #[test]
 fn e0116_unknown_function() {
     let src = base_with("param count = 100", "param x = norm(1)\nparam count = 100");
-    let d = expect(&src, "E0116", "`norm` cannot be used in a declaration value", "norm");
+    let d = expect(
+        &src,
+        "E0116",
+        "`norm` cannot be used in a declaration value",
+        "norm",
+    );
     assert!(help(&d).contains("sqrt"));
-    let src = with_contact_law("law mine for contact { normal_force = sqr(overlap) * 1 N/m^(1/2) }");
+    let src =
+        with_contact_law("law mine for contact { normal_force = sqr(overlap) * 1 N/m^(1/2) }");
     let d = expect(&src, "E0116", "unknown function `sqr`", "sqr");
     assert_eq!(help(&d), "did you mean `sqrt`?");
 }
 
 #[test]
 fn e0117_not_a_truth_value() {
-    let src = base_with("param count = 100", "param x = if 1 { 2 } else { 3 }\nparam count = 100");
-    expect(&src, "E0117", "a condition must be true or false, not a number", "1");
-    let src = with_contact_law("law mine for contact { normal_force = if overlap { 1 N } else { 0 N } }");
-    expect(&src, "E0117", "a condition must be a comparison or truth value, not a length (m)", "overlap");
+    let src = base_with(
+        "param count = 100",
+        "param x = if 1 { 2 } else { 3 }\nparam count = 100",
+    );
+    expect(
+        &src,
+        "E0117",
+        "a condition must be true or false, not a number",
+        "1",
+    );
+    let src =
+        with_contact_law("law mine for contact { normal_force = if overlap { 1 N } else { 0 N } }");
+    expect(
+        &src,
+        "E0117",
+        "a condition must be a comparison or truth value, not a length (m)",
+        "overlap",
+    );
 }
 
 #[test]
 fn e0118_scaled_unit_in_a_type() {
-    let src = with_contact_law("law mine(k: kN/mm = 1 kN/mm) for contact { normal_force = k * overlap }");
+    let src =
+        with_contact_law("law mine(k: kN/mm = 1 kN/mm) for contact { normal_force = k * overlap }");
     let d = expect(&src, "E0118", "`kN/mm` is not an SI unit", "kN/mm");
     assert_eq!(help(&d), "write the SI form: N/m");
 }
@@ -348,7 +473,10 @@ fn e0201_unknown_declaration() {
 
 #[test]
 fn e0202_declared_twice() {
-    let src = base_with("shape bead = sphere { radius = 1 mm }", "shape bead = sphere { radius = 1 mm }\nshape bead = sphere { radius = 2 mm }");
+    let src = base_with(
+        "shape bead = sphere { radius = 1 mm }",
+        "shape bead = sphere { radius = 1 mm }\nshape bead = sphere { radius = 2 mm }",
+    );
     let d = expect(&src, "E0202", "shape `bead` is declared twice", "bead");
     // The primary span is the second declaration; the first is labelled.
     assert!(d.span().start > src.find("shape bead").unwrap() + 6);
@@ -368,35 +496,60 @@ fn e0203_unknown_reference() {
     let d = expect(&src, "E0203", "unknown name `cont`", "cont");
     assert_eq!(help(&d), "did you mean `count`?");
     let src = base_with("law = hertz_mindlin", "law = hertz_mindlim");
-    let d = expect(&src, "E0203", "unknown contact law `hertz_mindlim`", "hertz_mindlim");
+    let d = expect(
+        &src,
+        "E0203",
+        "unknown contact law `hertz_mindlim`",
+        "hertz_mindlim",
+    );
     assert_eq!(help(&d), "did you mean `hertz_mindlin`?");
 }
 
 #[test]
 fn e0204_unknown_field() {
     let src = base_with("density = 2500", "densty = 2500");
-    let d = expect(&src, "E0204", "material `glass` has no field `densty`", "densty");
+    let d = expect(
+        &src,
+        "E0204",
+        "material `glass` has no field `densty`",
+        "densty",
+    );
     assert_eq!(help(&d), "did you mean `density`?");
 }
 
 #[test]
 fn e0205_missing_field() {
     let src = base_with(", poisson = 0.3", "");
-    let d = expect(&src, "E0205", "material `glass` needs `poisson`", "material glass");
+    let d = expect(
+        &src,
+        "E0205",
+        "material `glass` needs `poisson`",
+        "material glass",
+    );
     assert_eq!(help(&d), "add `poisson = 0.3`");
 }
 
 #[test]
 fn e0206_field_given_twice() {
     let src = base_with("poisson = 0.3", "poisson = 0.3, poisson = 0.2");
-    let d = expect(&src, "E0206", "`poisson` is given twice in material `glass`", "poisson");
+    let d = expect(
+        &src,
+        "E0206",
+        "`poisson` is given twice in material `glass`",
+        "poisson",
+    );
     assert!(d.span().start > src.find("poisson").unwrap());
 }
 
 #[test]
 fn e0207_wrong_kind_of_value() {
     let src = base_with("radius = 1 mm", "radius = \"big\"");
-    let d = expect(&src, "E0207", "`radius` must be a length (m), not a string", "\"big\"");
+    let d = expect(
+        &src,
+        "E0207",
+        "`radius` must be a length (m), not a string",
+        "\"big\"",
+    );
     assert!(help(&d).contains("unit of m"));
 }
 
@@ -412,14 +565,26 @@ fn e0209_one_of_a_kind() {
     let src = base_plus("gravity = (0, 0, -1) m/s^2");
     expect(&src, "E0209", "a case has one `gravity`", "gravity");
     let src = base_plus("schedule { dt = dt; run 1 s }");
-    expect(&src, "E0209", "a case has one `schedule`", "schedule { dt = dt; run 1 s }");
+    expect(
+        &src,
+        "E0209",
+        "a case has one `schedule`",
+        "schedule { dt = dt; run 1 s }",
+    );
 }
 
 #[test]
 fn e0210_parameter_cycle() {
-    let src = base_with("param count = 100", "param count = other\nparam other = count");
+    let src = base_with(
+        "param count = 100",
+        "param count = other\nparam other = count",
+    );
     let c = check(&src);
-    let d = c.diagnostics.iter().find(|d| d.code == "E0210").unwrap_or_else(|| panic!("{}", listing(&src, &c)));
+    let d = c
+        .diagnostics
+        .iter()
+        .find(|d| d.code == "E0210")
+        .unwrap_or_else(|| panic!("{}", listing(&src, &c)));
     assert!(d.message.contains("depends on itself"), "{d:?}");
     assert!(["count", "other"].contains(&slice(&src, d)));
 }
@@ -429,17 +594,32 @@ fn e0210_parameter_cycle() {
 #[test]
 fn e0301_out_of_range() {
     let src = base_with("poisson = 0.3", "poisson = 0.7");
-    expect(&src, "E0301", "`poisson` must be in [0, 0.5); this is 0.7", "0.7");
+    expect(
+        &src,
+        "E0301",
+        "`poisson` must be in [0, 0.5); this is 0.7",
+        "0.7",
+    );
     let src = base_with("radius = 1 mm", "radius = -1 mm");
     expect(&src, "E0301", "`radius` must be positive", "-1 mm");
     let src = base_with("max = (60, 60, 300) mm", "max = (60, 0, 300) mm");
-    expect(&src, "E0301", "the domain's `max` must exceed its `min`", "(60, 0, 300) mm");
+    expect(
+        &src,
+        "E0301",
+        "the domain's `max` must exceed its `min`",
+        "(60, 0, 300) mm",
+    );
 }
 
 #[test]
 fn e0302_too_many_particles_before_allocation() {
     let src = base_with("param count = 100", "param count = 1e12");
-    let d = expect(&src, "E0302", "`count` is 1e12, more than the limit of 1e9", "count");
+    let d = expect(
+        &src,
+        "E0302",
+        "`count` is 1e12, more than the limit of 1e9",
+        "count",
+    );
     assert!(help(&d).contains("reduce"));
     let src = base_with("run 0.1 s", "run 1e9 s");
     expect(&src, "E0302", "the schedule needs", schedule_text(&src));
@@ -450,37 +630,82 @@ fn e0303_placement_does_not_fit() {
     let src = base_with("param count = 100", "param count = 100000");
     let d = expect(&src, "E0303", "fewer than the 100000 asked for", "count");
     assert!(help(&d).contains("reduce `count`"));
-    let src = base_with("lattice { spacing = 2.2 mm, margin = 1.1 mm, count = count }", "random { count = 300000 }");
+    let src = base_with(
+        "lattice { spacing = 2.2 mm, margin = 1.1 mm, count = count }",
+        "random { count = 300000 }",
+    );
     expect(&src, "E0303", "random placement jams at 38 %", "300000");
 }
 
 #[test]
 fn e0304_file_not_found() {
     let dir = temp_dir("e0304");
-    let src = base_with("lattice { spacing = 2.2 mm, margin = 1.1 mm, count = count }", "file { path = \"start.txt\" }");
-    let opts = Options { base_dir: Some(dir.clone()), ..Default::default() };
+    let src = base_with(
+        "lattice { spacing = 2.2 mm, margin = 1.1 mm, count = count }",
+        "file { path = \"start.txt\" }",
+    );
+    let opts = Options {
+        base_dir: Some(dir.clone()),
+        ..Default::default()
+    };
     let c = check_with(&src, &opts);
-    let d = expect_in(&src, &c, "E0304", "particle file `start.txt` not found", "\"start.txt\"");
-    assert!(help(&d).contains(&dir.join("start.txt").display().to_string()), "{d:?}");
+    let d = expect_in(
+        &src,
+        &c,
+        "E0304",
+        "particle file `start.txt` not found",
+        "\"start.txt\"",
+    );
+    assert!(
+        help(&d).contains(&dir.join("start.txt").display().to_string()),
+        "{d:?}"
+    );
     // With the file present, the error goes away.
     std::fs::write(dir.join("start.txt"), "0 0 0\n").unwrap();
     let c = check_with(&src, &opts);
-    assert!(!c.diagnostics.iter().any(|d| d.code == "E0304"), "{}", listing(&src, &c));
+    assert!(
+        !c.diagnostics.iter().any(|d| d.code == "E0304"),
+        "{}",
+        listing(&src, &c)
+    );
 }
 
 #[test]
 fn e0305_region_outside_domain() {
-    let src = base_with("count = count }", "count = count, region = box { min = (0, 0, 0) mm, max = (10, 10, 400) mm } }");
-    expect(&src, "E0305", "the region reaches outside the domain", "{ min = (0, 0, 0) mm, max = (10, 10, 400) mm }");
+    let src = base_with(
+        "count = count }",
+        "count = count, region = box { min = (0, 0, 0) mm, max = (10, 10, 400) mm } }",
+    );
+    expect(
+        &src,
+        "E0305",
+        "the region reaches outside the domain",
+        "{ min = (0, 0, 0) mm, max = (10, 10, 400) mm }",
+    );
 }
 
 #[test]
 fn e0306_unreadable_mesh() {
     let dir = temp_dir("e0306");
     std::fs::write(dir.join("bad.stl"), b"not an stl").unwrap();
-    let src = base_with("shape bead = sphere { radius = 1 mm }", "shape bead = polyhedron { mesh = \"bad.stl\" }");
-    let c = check_with(&src, &Options { base_dir: Some(dir), ..Default::default() });
-    expect_in(&src, &c, "E0306", "cannot read mesh `bad.stl`", "\"bad.stl\"");
+    let src = base_with(
+        "shape bead = sphere { radius = 1 mm }",
+        "shape bead = polyhedron { mesh = \"bad.stl\" }",
+    );
+    let c = check_with(
+        &src,
+        &Options {
+            base_dir: Some(dir),
+            ..Default::default()
+        },
+    );
+    expect_in(
+        &src,
+        &c,
+        "E0306",
+        "cannot read mesh `bad.stl`",
+        "\"bad.stl\"",
+    );
     assert!(!c.diagnostics.iter().any(|d| d.code == "E0304"));
 }
 
@@ -488,15 +713,28 @@ fn e0306_unreadable_mesh() {
 
 #[test]
 fn e0401_missing_interaction() {
-    let src = base_with("pair glass ~ glass { law = hertz_mindlin, restitution = 0.5, friction = 0.5 }\n", "");
-    let d = expect(&src, "E0401", "no interaction for `glass` ~ `glass`", "particles beads");
+    let src = base_with(
+        "pair glass ~ glass { law = hertz_mindlin, restitution = 0.5, friction = 0.5 }\n",
+        "",
+    );
+    let d = expect(
+        &src,
+        "E0401",
+        "no interaction for `glass` ~ `glass`",
+        "particles beads",
+    );
     assert!(help(&d).contains("pair glass ~ glass"));
 }
 
 #[test]
 fn e0403_law_of_the_wrong_kind() {
     let src = base_with("law = hertz_mindlin", "law = schiller_naumann");
-    let d = expect(&src, "E0403", "`schiller_naumann` is a drag law; a pair needs a contact law", "schiller_naumann");
+    let d = expect(
+        &src,
+        "E0403",
+        "`schiller_naumann` is a drag law; a pair needs a contact law",
+        "schiller_naumann",
+    );
     assert!(help(&d).contains("hertz_mindlin"));
 }
 
@@ -505,8 +743,16 @@ fn e0403_law_of_the_wrong_kind() {
 #[test]
 fn e0501_unknown_name_in_a_law() {
     let src = with_contact_law("law mine for contact { normal_force = 1 N * reynolds }");
-    let d = expect(&src, "E0501", "unknown name `reynolds` in a contact law", "reynolds");
-    assert_eq!(help(&d), "`reynolds` is an input of drag laws, not of contact laws");
+    let d = expect(
+        &src,
+        "E0501",
+        "unknown name `reynolds` in a contact law",
+        "reynolds",
+    );
+    assert_eq!(
+        help(&d),
+        "`reynolds` is an input of drag laws, not of contact laws"
+    );
     let src = with_contact_law("law mine for contact { normal_force = 1 N/m * overlapp }");
     let d = expect(&src, "E0501", "unknown name `overlapp`", "overlapp");
     assert_eq!(help(&d), "did you mean `overlap`?");
@@ -515,14 +761,24 @@ fn e0501_unknown_name_in_a_law() {
 #[test]
 fn e0502_required_output_not_set() {
     let src = with_contact_law("law mine for contact { let x = overlap }");
-    let d = expect(&src, "E0502", "contact law `mine` never sets `normal_force`", "mine");
+    let d = expect(
+        &src,
+        "E0502",
+        "contact law `mine` never sets `normal_force`",
+        "mine",
+    );
     assert!(help(&d).contains("normal_force = …"));
 }
 
 #[test]
 fn e0503_assignment_to_an_input() {
     let src = with_contact_law("law mine for contact { overlap = 1 m\n normal_force = 0 N }");
-    let d = expect(&src, "E0503", "cannot assign to `overlap`: it is an input", "overlap");
+    let d = expect(
+        &src,
+        "E0503",
+        "cannot assign to `overlap`: it is an input",
+        "overlap",
+    );
     assert!(help(&d).contains("let my_overlap"));
 }
 
@@ -536,7 +792,12 @@ fn e0505_unknown_law_kind() {
 #[test]
 fn e0506_name_defined_twice() {
     let src = with_contact_law("law mine for contact { let overlap = 1 m\n normal_force = 0 N }");
-    expect(&src, "E0506", "`overlap` is an input of contact laws", "overlap");
+    expect(
+        &src,
+        "E0506",
+        "`overlap` is an input of contact laws",
+        "overlap",
+    );
     let src = with_contact_law("law mine(k = 1 N, k = 2 N) for contact { normal_force = k }");
     let d = expect(&src, "E0506", "parameter `k` is declared twice", "k");
     assert!(d.span().start > src.find("(k").unwrap() + 1);
@@ -545,20 +806,38 @@ fn e0506_name_defined_twice() {
 #[test]
 fn e0508_parameter_without_type_or_default() {
     let src = with_contact_law("law mine(k) for contact { normal_force = k * 1 N }");
-    let d = expect(&src, "E0508", "parameter `k` needs a type or a default", "k");
+    let d = expect(
+        &src,
+        "E0508",
+        "parameter `k` needs a type or a default",
+        "k",
+    );
     assert!(help(&d).contains("k: N/m"));
 }
 
 #[test]
 fn e0509_output_read_before_set() {
-    let src = with_contact_law("law mine for contact { let f = normal_force\n normal_force = 1 N }");
-    expect(&src, "E0509", "`normal_force` is read before it is set", "normal_force");
+    let src =
+        with_contact_law("law mine for contact { let f = normal_force\n normal_force = 1 N }");
+    expect(
+        &src,
+        "E0509",
+        "`normal_force` is read before it is set",
+        "normal_force",
+    );
 }
 
 #[test]
 fn e0510_state_inside_a_branch() {
-    let src = with_contact_law("law mine for contact { if overlap > 0 m { state s: m = 0 }\n normal_force = 0 N }");
-    expect(&src, "E0510", "`state` must be declared at the top level", "state s: m = 0");
+    let src = with_contact_law(
+        "law mine for contact { if overlap > 0 m { state s: m = 0 }\n normal_force = 0 N }",
+    );
+    expect(
+        &src,
+        "E0510",
+        "`state` must be declared at the top level",
+        "state s: m = 0",
+    );
 }
 
 #[test]
@@ -572,14 +851,25 @@ fn e0511_state_in_a_drag_law() {
         "case t",
         "case t",
     );
-    let d = expect(&src, "E0511", "drag laws have no per-contact state", "state s: m = 0");
+    let d = expect(
+        &src,
+        "E0511",
+        "drag laws have no per-contact state",
+        "state s: m = 0",
+    );
     assert!(help(&d).contains("only contact laws"));
 }
 
 #[test]
 fn e0512_state_initial_value_not_constant() {
-    let src = with_contact_law("law mine for contact { state s: m = overlap\n normal_force = 0 N }");
-    expect(&src, "E0512", "the initial value of a state must be a constant", "overlap");
+    let src =
+        with_contact_law("law mine for contact { state s: m = overlap\n normal_force = 0 N }");
+    expect(
+        &src,
+        "E0512",
+        "the initial value of a state must be a constant",
+        "overlap",
+    );
 }
 
 // ------------------------------------------------------------------ E06xx: schedule
@@ -587,7 +877,12 @@ fn e0512_state_initial_value_not_constant() {
 #[test]
 fn e0601_schedule_never_runs() {
     let src = base_with("    run 0.1 s\n", "");
-    let d = expect(&src, "E0601", "the schedule never runs", schedule_text(&src));
+    let d = expect(
+        &src,
+        "E0601",
+        "the schedule never runs",
+        schedule_text(&src),
+    );
     assert_eq!(help(&d), "add `run 0.1 s`");
     let src = base_with(&BASE[BASE.find("schedule {").unwrap()..], "");
     expect(&src, "E0601", "the case has no schedule", "");
@@ -604,28 +899,51 @@ fn e0602_unknown_action() {
 
 #[test]
 fn e0603_unknown_quantity() {
-    let src = base_with("every 10 ms: write vtk \"out\"", "every 1 ms: record kinetic_enrgy -> \"e.csv\"");
-    let d = expect(&src, "E0603", "unknown quantity `kinetic_enrgy`", "kinetic_enrgy");
+    let src = base_with(
+        "every 10 ms: write vtk \"out\"",
+        "every 1 ms: record kinetic_enrgy -> \"e.csv\"",
+    );
+    let d = expect(
+        &src,
+        "E0603",
+        "unknown quantity `kinetic_enrgy`",
+        "kinetic_enrgy",
+    );
     assert_eq!(help(&d), "did you mean `kinetic_energy`?");
 }
 
 #[test]
 fn e0605_no_time_step() {
     let src = base_with("    dt = dt\n", "");
-    let d = expect(&src, "E0605", "the schedule has no time step", schedule_text(&src));
+    let d = expect(
+        &src,
+        "E0605",
+        "the schedule has no time step",
+        schedule_text(&src),
+    );
     assert!(help(&d).contains("dt = 10 us"));
 }
 
 // ------------------------------------------------------------------ E07xx: --set overrides
 
 fn check_set(name: &str, value: &str) -> Checked {
-    check_with(BASE, &Options { overrides: vec![(name.into(), value.into())], ..Default::default() })
+    check_with(
+        BASE,
+        &Options {
+            overrides: vec![(name.into(), value.into())],
+            ..Default::default()
+        },
+    )
 }
 
 #[test]
 fn override_that_works() {
     let c = check_set("count", "5000");
-    assert!(c.override_diagnostics.is_empty() && c.diagnostics.is_empty(), "{}", listing(BASE, &c));
+    assert!(
+        c.override_diagnostics.is_empty() && c.diagnostics.is_empty(),
+        "{}",
+        listing(BASE, &c)
+    );
     let scene = c.scene.expect("scene");
     let n = match &scene.groups[0].placement {
         dem_runtime::scene::Placement::Lattice { count, .. } => *count,
@@ -641,7 +959,10 @@ fn e0701_unknown_parameter() {
     let (text, d) = &c.override_diagnostics[0];
     assert_eq!(text, "cont=5000");
     assert_eq!(d.code, "E0701");
-    assert!(d.message.contains("the case has no parameter `cont`"), "{d:?}");
+    assert!(
+        d.message.contains("the case has no parameter `cont`"),
+        "{d:?}"
+    );
     assert_eq!(&text[d.span().start..d.span().end], "cont");
     assert_eq!(help(d), "did you mean `count`?");
 }
@@ -649,9 +970,17 @@ fn e0701_unknown_parameter() {
 #[test]
 fn e0702_override_of_the_wrong_dimension() {
     let c = check_set("dt", "5");
-    let (text, d) = c.override_diagnostics.iter().find(|(_, d)| d.code == "E0702").unwrap_or_else(|| panic!("{}", listing(BASE, &c)));
+    let (text, d) = c
+        .override_diagnostics
+        .iter()
+        .find(|(_, d)| d.code == "E0702")
+        .unwrap_or_else(|| panic!("{}", listing(BASE, &c)));
     assert_eq!(text, "5");
-    assert!(d.message.contains("`--set dt` gives a number, but the parameter is a time (s)"), "{d:?}");
+    assert!(
+        d.message
+            .contains("`--set dt` gives a number, but the parameter is a time (s)"),
+        "{d:?}"
+    );
     assert_eq!(&text[d.span().start..d.span().end], "5");
     // A syntax error in the override is reported against the override's text.
     let c = check_set("count", "5 +");
@@ -662,7 +991,11 @@ fn e0702_override_of_the_wrong_dimension() {
     let (text, d) = &c.override_diagnostics[0];
     assert_eq!(d.code, "E0101");
     assert_eq!(&text[d.span().start..d.span().end], "uss");
-    assert!(c.diagnostics.iter().all(|d| d.code != "E0101"), "{}", listing(BASE, &c));
+    assert!(
+        c.diagnostics.iter().all(|d| d.code != "E0101"),
+        "{}",
+        listing(BASE, &c)
+    );
 }
 
 // ------------------------------------------------------------------ warnings
@@ -690,8 +1023,16 @@ fn w0001_unused() {
 
 #[test]
 fn w0003_pair_parameter_the_law_ignores() {
-    let src = base_with("friction = 0.5 }", "friction = 0.5, rolling_friction = 0.1 }");
-    expect_warning(&src, "W0003", "law `hertz_mindlin` does not use `rolling_friction`", "rolling_friction");
+    let src = base_with(
+        "friction = 0.5 }",
+        "friction = 0.5, rolling_friction = 0.1 }",
+    );
+    expect_warning(
+        &src,
+        "W0003",
+        "law `hertz_mindlin` does not use `rolling_friction`",
+        "rolling_friction",
+    );
 }
 
 #[test]
@@ -707,16 +1048,28 @@ fn w0004_no_particles() {
 #[test]
 fn w0101_overlapping_lattice() {
     let src = base_with("spacing = 2.2 mm", "spacing = 1.5 mm");
-    let d = expect_warning(&src, "W0101", "lattice spacing 1.5 mm is less than the particle size 2 mm", "1.5 mm");
+    let d = expect_warning(
+        &src,
+        "W0101",
+        "lattice spacing 1.5 mm is less than the particle size 2 mm",
+        "1.5 mm",
+    );
     assert!(help(&d).contains("diameter"));
 }
 
 #[test]
 fn w0201_event_after_the_end() {
     let src = replace(
-        &base_plus("wall gate = plane { point = (0, 0, 100) mm, normal = (0, 0, 1), material = glass }"),
+        &base_plus(
+            "wall gate = plane { point = (0, 0, 100) mm, normal = (0, 0, 1), material = glass }",
+        ),
         "    run 0.1 s\n",
         "    run 0.1 s\n    at 1 s: remove gate\n",
     );
-    expect_warning(&src, "W0201", "an event at 1 s is after the end of the run (0.1 s)", schedule_text(&src));
+    expect_warning(
+        &src,
+        "W0201",
+        "an event at 1 s is after the end of the run (0.1 s)",
+        schedule_text(&src),
+    );
 }

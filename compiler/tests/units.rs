@@ -29,7 +29,10 @@ fn si(text: &str) -> (f64, Dim) {
 fn assert_si(text: &str, want: f64, dim: Dim) {
     let (x, d) = si(text);
     assert_eq!(d, dim, "dimension of {text}");
-    assert!((x - want).abs() <= 1e-12 * want.abs(), "{text} = {x}, want {want}");
+    assert!(
+        (x - want).abs() <= 1e-12 * want.abs(),
+        "{text} = {x}, want {want}"
+    );
 }
 
 /// The diagnostic for a unit that does not resolve.
@@ -92,10 +95,18 @@ fn dimension_algebra() {
     assert_eq!(m.div(m), Some(ONE));
     assert!(m.div(m).unwrap().is_none());
     let force = Dim::of(1, 1, -2, 0);
-    assert_eq!(MASS.mul(LENGTH).and_then(|x| x.div(TIME)).and_then(|x| x.div(TIME)), Some(force));
+    assert_eq!(
+        MASS.mul(LENGTH)
+            .and_then(|x| x.div(TIME))
+            .and_then(|x| x.div(TIME)),
+        Some(force)
+    );
     // sqrt(stiffness * mass) is a damping coefficient.
     let stiffness = Dim::of(1, 0, -2, 0);
-    assert_eq!(stiffness.mul(MASS).and_then(|d| d.powr(r(1, 2))), Some(Dim::of(1, 0, -1, 0)));
+    assert_eq!(
+        stiffness.mul(MASS).and_then(|d| d.powr(r(1, 2))),
+        Some(Dim::of(1, 0, -1, 0))
+    );
     assert_eq!(ONE.powr(r(7, 3)), Some(ONE));
 }
 
@@ -104,7 +115,11 @@ fn dimension_overflow_is_none() {
     let big = LENGTH.powr(Ratio::int(1_000_000)).unwrap();
     assert!(big.mul(LENGTH).is_none());
     assert!(big.powr(Ratio::int(2)).is_none());
-    assert!(LENGTH.powr(r(1, 999_983)).unwrap().mul(LENGTH.powr(r(1, 999_979)).unwrap()).is_none());
+    assert!(LENGTH
+        .powr(r(1, 999_983))
+        .unwrap()
+        .mul(LENGTH.powr(r(1, 999_979)).unwrap())
+        .is_none());
 }
 
 #[test]
@@ -181,7 +196,10 @@ fn compound_units() {
 #[test]
 fn units_on_tuples_and_parentheses() {
     let e = dem_grammar::parse_expr("(0, 0, -9.81) m/s^2").unwrap();
-    assert_eq!(eval(&e, &NoEnv).unwrap(), CVal::Tuple(vec![0.0, 0.0, -9.81], Dim::of(0, 1, -2, 0)));
+    assert_eq!(
+        eval(&e, &NoEnv).unwrap(),
+        CVal::Tuple(vec![0.0, 0.0, -9.81], Dim::of(0, 1, -2, 0))
+    );
     let e = dem_grammar::parse_expr("(1, 2, 3) mm").unwrap();
     match eval(&e, &NoEnv).unwrap() {
         CVal::Tuple(v, d) => {
@@ -199,7 +217,10 @@ fn units_on_tuples_and_parentheses() {
 
 #[test]
 fn every_unit_symbol_looks_up() {
-    for s in ["m", "g", "s", "K", "N", "Pa", "J", "W", "Hz", "rad", "deg", "°", "rev", "rpm", "bar", "atm", "L", "l", "min", "h", "t", "P"] {
+    for s in [
+        "m", "g", "s", "K", "N", "Pa", "J", "W", "Hz", "rad", "deg", "°", "rev", "rpm", "bar",
+        "atm", "L", "l", "min", "h", "t", "P",
+    ] {
         assert!(lookup(s).is_some(), "{s}");
     }
     // Units that take no prefix.
@@ -211,17 +232,35 @@ fn every_unit_symbol_looks_up() {
 
 #[test]
 fn unknown_unit_suggestions() {
-    for (typo, want) in [("mmm", "mm"), ("Mpa", "MPa"), ("kPA", "kPa"), ("kgg", "kg"), ("kn", "kN"), ("rmp", "rpm")] {
+    for (typo, want) in [
+        ("mmm", "mm"),
+        ("Mpa", "MPa"),
+        ("kPA", "kPa"),
+        ("kgg", "kg"),
+        ("kn", "kN"),
+        ("rmp", "rpm"),
+    ] {
         let d = unit_error(&format!("1 {typo}"));
         assert_eq!(d.code, "E0101");
         assert_eq!(d.message, format!("unknown unit `{typo}`"));
-        assert_eq!(d.help.as_deref(), Some(format!("did you mean `{want}`?").as_str()), "{typo}");
+        assert_eq!(
+            d.help.as_deref(),
+            Some(format!("did you mean `{want}`?").as_str()),
+            "{typo}"
+        );
     }
     let d = unit_error("1 furlong");
     assert!(d.help.unwrap().contains("SI symbols"));
-    assert_eq!(did_you_mean("glas", ["glass", "steel"]), Some("glass".into()));
+    assert_eq!(
+        did_you_mean("glas", ["glass", "steel"]),
+        Some("glass".into())
+    );
     assert_eq!(did_you_mean("x", ["glass", "steel"]), None);
-    assert_eq!(did_you_mean("glass", ["glass"]), None, "an exact match is no suggestion");
+    assert_eq!(
+        did_you_mean("glass", ["glass"]),
+        None,
+        "an exact match is no suggestion"
+    );
 }
 
 #[test]
@@ -257,7 +296,12 @@ fn every_stdlib_file_is_embedded_and_loaded() {
         for f in std::fs::read_dir(&kind).unwrap() {
             let f = f.unwrap().path();
             if f.extension().is_some_and(|e| e == "dem") {
-                on_disk.push(f.strip_prefix(&root).unwrap().to_string_lossy().replace('\\', "/"));
+                on_disk.push(
+                    f.strip_prefix(&root)
+                        .unwrap()
+                        .to_string_lossy()
+                        .replace('\\', "/"),
+                );
             }
         }
     }
@@ -268,7 +312,10 @@ fn every_stdlib_file_is_embedded_and_loaded() {
     for (file, src) in SOURCES {
         let disk = std::fs::read_to_string(root.join(file)).unwrap();
         assert_eq!(&disk, src, "{file}");
-        assert!(laws().iter().any(|l| l.file == *file), "no law loaded from {file}");
+        assert!(
+            laws().iter().any(|l| l.file == *file),
+            "no law loaded from {file}"
+        );
     }
     // One law per file, named after it, of the kind of its folder.
     assert_eq!(laws().len(), SOURCES.len());
@@ -276,7 +323,10 @@ fn every_stdlib_file_is_embedded_and_loaded() {
         let (kind, name) = l.file.trim_end_matches(".dem").split_once('/').unwrap();
         assert_eq!(l.law.name, name);
         assert_eq!(l.law.kind.name(), kind);
-        assert_eq!(dem_compiler::stdlib::find(name).map(|s| s.file), Some(l.file));
+        assert_eq!(
+            dem_compiler::stdlib::find(name).map(|s| s.file),
+            Some(l.file)
+        );
     }
 }
 

@@ -10,7 +10,7 @@ use std::fmt;
 ///
 /// Spans never take part in comparisons: two trees compare equal when they have the same
 /// structure, wherever they came from (this is what the formatter's round-trip test needs).
-#[derive(Clone, Copy, Default, Hash)]
+#[derive(Clone, Copy, Default)]
 pub struct Span {
     /// First byte.
     pub start: usize,
@@ -43,6 +43,11 @@ impl PartialEq for Span {
     }
 }
 impl Eq for Span {}
+
+// Consistent with `PartialEq`: all spans are equal, so all hash alike.
+impl std::hash::Hash for Span {
+    fn hash<H: std::hash::Hasher>(&self, _: &mut H) {}
+}
 
 impl fmt::Debug for Span {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -555,9 +560,9 @@ impl SchedStmt {
     /// The statement's span.
     pub fn span(&self) -> Span {
         match self {
-            SchedStmt::Dt { span, .. } | SchedStmt::Run { span, .. } | SchedStmt::Timed { span, .. } => {
-                *span
-            }
+            SchedStmt::Dt { span, .. }
+            | SchedStmt::Run { span, .. }
+            | SchedStmt::Timed { span, .. } => *span,
         }
     }
 }

@@ -51,22 +51,43 @@ pub struct Diagnostic {
 
 impl Diagnostic {
     /// A new error with a primary label.
-    pub fn error(code: &'static str, message: impl Into<String>, span: Span, label: impl Into<String>) -> Self {
+    pub fn error(
+        code: &'static str,
+        message: impl Into<String>,
+        span: Span,
+        label: impl Into<String>,
+    ) -> Self {
         Diagnostic {
             code,
             severity: Severity::Error,
             message: message.into(),
-            labels: vec![Label { span, text: label.into(), primary: true }],
+            labels: vec![Label {
+                span,
+                text: label.into(),
+                primary: true,
+            }],
             help: None,
         }
     }
     /// A new warning with a primary label.
-    pub fn warning(code: &'static str, message: impl Into<String>, span: Span, label: impl Into<String>) -> Self {
-        Diagnostic { severity: Severity::Warning, ..Diagnostic::error(code, message, span, label) }
+    pub fn warning(
+        code: &'static str,
+        message: impl Into<String>,
+        span: Span,
+        label: impl Into<String>,
+    ) -> Self {
+        Diagnostic {
+            severity: Severity::Warning,
+            ..Diagnostic::error(code, message, span, label)
+        }
     }
     /// Adds a secondary label.
     pub fn with_label(mut self, span: Span, text: impl Into<String>) -> Self {
-        self.labels.push(Label { span, text: text.into(), primary: false });
+        self.labels.push(Label {
+            span,
+            text: text.into(),
+            primary: false,
+        });
         self
     }
     /// Sets the help line.
@@ -107,7 +128,12 @@ impl Diagnostic {
         };
         let mut out = String::new();
         if handler.render_report(&mut out, report.as_ref()).is_err() {
-            out = format!("{}[{}]: {}\n", self.severity.as_str(), self.code, self.message);
+            out = format!(
+                "{}[{}]: {}\n",
+                self.severity.as_str(),
+                self.code,
+                self.message
+            );
         }
         out
     }
@@ -124,7 +150,11 @@ impl Diagnostic {
             d = d.with_help(h.clone());
         }
         let labels = self.labels.iter().map(|l| {
-            let text = if l.text.is_empty() { None } else { Some(l.text.clone()) };
+            let text = if l.text.is_empty() {
+                None
+            } else {
+                Some(l.text.clone())
+            };
             if l.primary {
                 miette::LabeledSpan::new_primary_with_span(text, l.span)
             } else {
@@ -173,7 +203,13 @@ impl Diagnostic {
 
 impl fmt::Display for Diagnostic {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}[{}]: {}", self.severity.as_str(), self.code, self.message)
+        write!(
+            f,
+            "{}[{}]: {}",
+            self.severity.as_str(),
+            self.code,
+            self.message
+        )
     }
 }
 
@@ -187,7 +223,12 @@ pub fn line_col(source: &str, offset: usize) -> (usize, usize) {
     }
     let before = &source[..offset];
     let line = before.matches('\n').count() + 1;
-    let col = before.rsplit('\n').next().map(|l| l.chars().count()).unwrap_or(0) + 1;
+    let col = before
+        .rsplit('\n')
+        .next()
+        .map(|l| l.chars().count())
+        .unwrap_or(0)
+        + 1;
     (line, col)
 }
 

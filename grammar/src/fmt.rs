@@ -22,7 +22,12 @@ pub fn format(source: &str) -> Result<String, Diagnostic> {
 
 /// Formats an already parsed file; `source` must be the text it was parsed from.
 pub fn format_file(source: &str, file: &File) -> String {
-    let mut p = Printer { src: source, comments: &file.comments, next: 0, out: String::new() };
+    let mut p = Printer {
+        src: source,
+        comments: &file.comments,
+        next: 0,
+        out: String::new(),
+    };
     let mut prev_end = 0;
     for (i, item) in file.items.iter().enumerate() {
         let span = item.span();
@@ -31,6 +36,12 @@ pub fn format_file(source: &str, file: &File) -> String {
             p.out.push('\n');
         }
         p.item(item);
+        // A bare `keyword` would take the next item's first word as its name: keep the `;`.
+        if matches!(item, Item::Decl(d) if d.name.is_none() && d.partner.is_none() && d.value.is_none() && d.body.is_none())
+            && i + 1 < file.items.len()
+        {
+            p.out.push(';');
+        }
         p.trailing(span.end);
         p.out.push('\n');
         prev_end = span.end;
@@ -89,7 +100,10 @@ impl<'a> Printer<'a> {
             if c.span.start >= pos {
                 break;
             }
-            if (not_first || !first) && self.blank_between(prev_end, c.span.start) && !self.out.ends_with("\n\n") {
+            if (not_first || !first)
+                && self.blank_between(prev_end, c.span.start)
+                && !self.out.ends_with("\n\n")
+            {
                 self.out.push('\n');
             }
             self.out.push_str(&indent(depth));
@@ -104,8 +118,17 @@ impl<'a> Printer<'a> {
     /// Appends a comment that starts on the same line after `end`.
     fn trailing(&mut self, end: usize) {
         while let Some(c) = self.comments.get(self.next) {
-            let gap = self.src.get(end.min(c.span.start)..c.span.start).unwrap_or("\n");
-            if c.span.start < end || gap.contains('\n') || !gap.trim().trim_matches(|ch| ch == ',' || ch == ';').is_empty() {
+            let gap = self
+                .src
+                .get(end.min(c.span.start)..c.span.start)
+                .unwrap_or("\n");
+            if c.span.start < end
+                || gap.contains('\n')
+                || !gap
+                    .trim()
+                    .trim_matches(|ch| ch == ',' || ch == ';')
+                    .is_empty()
+            {
                 break;
             }
             self.out.push(' ');
@@ -119,7 +142,9 @@ impl<'a> Printer<'a> {
 
     /// Whether an unconsumed comment starts inside `[a, b)`.
     fn comment_in(&self, a: usize, b: usize) -> bool {
-        self.comments[self.next..].iter().any(|c| c.span.start >= a && c.span.start < b)
+        self.comments[self.next..]
+            .iter()
+            .any(|c| c.span.start >= a && c.span.start < b)
     }
 
     fn verbatim(&mut self, span: Span) {
@@ -135,7 +160,11 @@ impl<'a> Printer<'a> {
     }
 
     fn col(&self) -> usize {
-        self.out.rsplit('\n').next().map(|l| l.chars().count()).unwrap_or(0)
+        self.out
+            .rsplit('\n')
+            .next()
+            .map(|l| l.chars().count())
+            .unwrap_or(0)
     }
 
     fn item(&mut self, item: &Item) {
@@ -246,7 +275,11 @@ impl<'a> Printer<'a> {
         for (i, e) in b.entries.iter().enumerate() {
             let span = e.span();
             self.leading(prev_end, span.start, depth + 1, i > 0);
-            if i > 0 && !self.out.ends_with("{\n") && !self.out.ends_with("\n\n") && self.blank_between(prev_end, span.start) {
+            if i > 0
+                && !self.out.ends_with("{\n")
+                && !self.out.ends_with("\n\n")
+                && self.blank_between(prev_end, span.start)
+            {
                 self.out.push('\n');
             }
             self.out.push_str(&indent(depth + 1));
@@ -323,7 +356,11 @@ impl<'a> Printer<'a> {
         for (i, s) in stmts.iter().enumerate() {
             let sp = s.span();
             self.leading(prev_end, sp.start, depth + 1, i > 0);
-            if i > 0 && !self.out.ends_with("{\n") && !self.out.ends_with("\n\n") && self.blank_between(prev_end, sp.start) {
+            if i > 0
+                && !self.out.ends_with("{\n")
+                && !self.out.ends_with("\n\n")
+                && self.blank_between(prev_end, sp.start)
+            {
                 self.out.push('\n');
             }
             self.out.push_str(&indent(depth + 1));
@@ -339,7 +376,12 @@ impl<'a> Printer<'a> {
 
     fn stmt(&mut self, s: &Stmt, depth: usize) {
         match s {
-            Stmt::Let { name, ty, value, span } => {
+            Stmt::Let {
+                name,
+                ty,
+                value,
+                span,
+            } => {
                 if self.comment_in(span.start, span.end) {
                     return self.verbatim(*span);
                 }
@@ -352,21 +394,42 @@ impl<'a> Printer<'a> {
                 self.out.push_str(" = ");
                 self.out.push_str(&expr_str(value));
             }
-            Stmt::State { name, ty, init, span } => {
+            Stmt::State {
+                name,
+                ty,
+                init,
+                span,
+            } => {
                 if self.comment_in(span.start, span.end) {
                     return self.verbatim(*span);
                 }
-                self.out.push_str(&format!("state {}: {} = {}", name.name, type_str(ty), expr_str(init)));
+                self.out.push_str(&format!(
+                    "state {}: {} = {}",
+                    name.name,
+                    type_str(ty),
+                    expr_str(init)
+                ));
             }
-            Stmt::Assign { target, value, span } => {
+            Stmt::Assign {
+                target,
+                value,
+                span,
+            } => {
                 if self.comment_in(span.start, span.end) {
                     return self.verbatim(*span);
                 }
-                self.out.push_str(&format!("{} = {}", target.name, expr_str(value)));
+                self.out
+                    .push_str(&format!("{} = {}", target.name, expr_str(value)));
             }
-            Stmt::If { branches, otherwise, span } => {
+            Stmt::If {
+                branches,
+                otherwise,
+                span,
+            } => {
                 // Comments inside the conditions (not the bodies) keep the statement verbatim.
-                let in_cond = branches.iter().any(|(c, _)| self.comment_in(c.span.start, c.span.end));
+                let in_cond = branches
+                    .iter()
+                    .any(|(c, _)| self.comment_in(c.span.start, c.span.end));
                 if in_cond {
                     return self.verbatim(*span);
                 }
@@ -380,14 +443,19 @@ impl<'a> Printer<'a> {
                     let end = branches
                         .get(i + 1)
                         .map(|(c, _)| c.span.start)
-                        .or(otherwise.as_ref().and_then(|o| o.first().map(|s| s.span().start)))
+                        .or(otherwise
+                            .as_ref()
+                            .and_then(|o| o.first().map(|s| s.span().start)))
                         .unwrap_or(span.end);
                     let bspan = block_span(self.src, cond.span.end, body, end);
                     self.stmts(body, bspan, depth);
                 }
                 if let Some(o) = otherwise {
                     self.out.push_str(" else ");
-                    let start = branches.last().map(|(_, b)| b.last().map(|s| s.span().end).unwrap_or(span.start)).unwrap_or(span.start);
+                    let start = branches
+                        .last()
+                        .map(|(_, b)| b.last().map(|s| s.span().end).unwrap_or(span.start))
+                        .unwrap_or(span.start);
                     let bspan = block_span(self.src, start, o, span.end);
                     self.stmts(o, bspan, depth);
                 }
@@ -401,7 +469,11 @@ impl<'a> Printer<'a> {
         for (i, st) in s.stmts.iter().enumerate() {
             let sp = st.span();
             self.leading(prev_end, sp.start, 1, i > 0);
-            if i > 0 && !self.out.ends_with("{\n") && !self.out.ends_with("\n\n") && self.blank_between(prev_end, sp.start) {
+            if i > 0
+                && !self.out.ends_with("{\n")
+                && !self.out.ends_with("\n\n")
+                && self.blank_between(prev_end, sp.start)
+            {
                 self.out.push('\n');
             }
             self.out.push_str(&indent(1));
@@ -409,15 +481,32 @@ impl<'a> Printer<'a> {
                 self.verbatim(sp);
             } else {
                 match st {
-                    SchedStmt::Dt { value, .. } => self.out.push_str(&format!("dt = {}", expr_str(value))),
-                    SchedStmt::Run { duration, .. } => self.out.push_str(&format!("run {}", expr_str(duration))),
-                    SchedStmt::Timed { when, time, actions, .. } => {
+                    SchedStmt::Dt { value, .. } => {
+                        self.out.push_str(&format!("dt = {}", expr_str(value)))
+                    }
+                    SchedStmt::Run { duration, .. } => {
+                        self.out.push_str(&format!("run {}", expr_str(duration)))
+                    }
+                    SchedStmt::Timed {
+                        when,
+                        time,
+                        actions,
+                        ..
+                    } => {
                         let w = match when {
                             When::At => "at",
                             When::Every => "every",
                         };
                         let acts: Vec<String> = actions.iter().map(action_str).collect();
-                        self.out.push_str(&format!("{w} {}: {}", expr_str(time), acts.join(", ")));
+                        self.out
+                            .push_str(&format!("{w} {}: {}", expr_str(time), acts.join(", ")));
+                        // `every 1 ms: write` would take a following `run` or `dt` as its argument.
+                        let open = actions
+                            .last()
+                            .is_some_and(|a| a.args.is_empty() && a.path.is_none());
+                        if open && i + 1 < s.stmts.len() {
+                            self.out.push(';');
+                        }
                     }
                 }
             }
@@ -433,9 +522,18 @@ impl<'a> Printer<'a> {
 /// The span of the braces around a statement block that lies between `from` and `to`.
 fn block_span(src: &str, from: usize, body: &[Stmt], to: usize) -> Span {
     let from = from.min(src.len());
-    let open = body.first().map(|s| s.span().start).unwrap_or(to).min(src.len()).max(from);
+    let open = body
+        .first()
+        .map(|s| s.span().start)
+        .unwrap_or(to)
+        .min(src.len())
+        .max(from);
     let start = src[from..open].find('{').map(|i| from + i).unwrap_or(from);
-    let last = body.last().map(|s| s.span().end).unwrap_or(start + 1).min(src.len());
+    let last = body
+        .last()
+        .map(|s| s.span().end)
+        .unwrap_or(start + 1)
+        .min(src.len());
     let to = to.min(src.len()).max(last);
     let end = src[last..to].find('}').map(|i| last + i + 1).unwrap_or(to);
     Span::new(start, end)
@@ -445,7 +543,13 @@ fn action_str(a: &Action) -> String {
     let mut s = a.verb.name.clone();
     if !a.args.is_empty() {
         s.push(' ');
-        s.push_str(&a.args.iter().map(|i| i.name.as_str()).collect::<Vec<_>>().join(", "));
+        s.push_str(
+            &a.args
+                .iter()
+                .map(|i| i.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+        );
     }
     if let Some((p, _)) = &a.path {
         s.push_str(if a.arrow { " -> " } else { " " });
@@ -457,14 +561,25 @@ fn action_str(a: &Action) -> String {
 fn value_inline(v: &Value) -> String {
     match v {
         Value::Expr(e) => expr_str(e),
-        Value::List(items, _) => format!("[{}]", items.iter().map(value_inline).collect::<Vec<_>>().join(", ")),
+        Value::List(items, _) => format!(
+            "[{}]",
+            items
+                .iter()
+                .map(value_inline)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
         Value::Ctor(k, b, _) => {
             let parts: Vec<String> = b
                 .entries
                 .iter()
                 .map(|e| match e {
                     Entry::Field(f) => format!("{} = {}", f.key.name, value_inline(&f.value)),
-                    Entry::Block(b) => format!("{} {}", b.kind.name, value_inline(&Value::Ctor(b.kind.clone(), b.body.clone(), b.span))),
+                    Entry::Block(b) => format!(
+                        "{} {}",
+                        b.kind.name,
+                        value_inline(&Value::Ctor(b.kind.clone(), b.body.clone(), b.span))
+                    ),
                 })
                 .collect();
             if parts.is_empty() {
@@ -480,7 +595,7 @@ fn value_inline(v: &Value) -> String {
 pub fn unit_str(u: &Unit) -> String {
     let mut s = String::new();
     if u.reciprocal {
-        s.push_str("1");
+        s.push('1');
     }
     for (i, f) in u.factors.iter().enumerate() {
         if f.divide {
@@ -533,8 +648,15 @@ fn with_unit(mut s: String, u: &Option<Unit>) -> String {
 pub fn expr_str(e: &Expr) -> String {
     match &e.kind {
         ExprKind::Number { text, unit, .. } => with_unit(text.clone(), unit),
-        ExprKind::Tuple { items, unit, trailing_comma } => {
-            let mut s = format!("({}", items.iter().map(expr_str).collect::<Vec<_>>().join(", "));
+        ExprKind::Tuple {
+            items,
+            unit,
+            trailing_comma,
+        } => {
+            let mut s = format!(
+                "({}",
+                items.iter().map(expr_str).collect::<Vec<_>>().join(", ")
+            );
             if *trailing_comma {
                 s.push(',');
             }
@@ -563,12 +685,23 @@ pub fn expr_str(e: &Expr) -> String {
         }
         ExprKind::Binary { op, lhs, rhs } => {
             if *op == BinOp::Pow {
-                format!("{}^{}", expr_str(lhs), expr_str(rhs))
+                // `(2 mm) ^ 2` written `2 mm ^ 2` must not become `2 mm^2` (a unit exponent).
+                let unit_lhs = matches!(
+                    &lhs.kind,
+                    ExprKind::Number { unit: Some(_), .. }
+                        | ExprKind::Tuple { unit: Some(_), .. }
+                        | ExprKind::Paren { unit: Some(_), .. }
+                );
+                let sep = if unit_lhs { " ^ " } else { "^" };
+                format!("{}{sep}{}", expr_str(lhs), expr_str(rhs))
             } else {
                 format!("{} {} {}", expr_str(lhs), op.symbol(), expr_str(rhs))
             }
         }
-        ExprKind::If { branches, otherwise } => {
+        ExprKind::If {
+            branches,
+            otherwise,
+        } => {
             let mut s = String::new();
             for (i, (c, v)) in branches.iter().enumerate() {
                 if i > 0 {

@@ -18,8 +18,9 @@ struct DemParser;
 pub const MAX_SOURCE_BYTES: usize = 4 * 1024 * 1024;
 /// Deepest bracket nesting accepted.
 pub const MAX_NESTING: usize = 64;
-/// Deepest expression tree accepted.
-pub const MAX_EXPR_DEPTH: usize = 200;
+/// Deepest expression tree accepted. The checker and formatter recurse over the tree; 128
+/// levels keep a debug build within a 2 MB thread stack.
+pub const MAX_EXPR_DEPTH: usize = 128;
 
 /// Checks raw bytes (size, UTF-8, NUL bytes) and returns the text.
 pub fn decode(bytes: &[u8]) -> Result<&str, Diagnostic> {
@@ -38,12 +39,22 @@ pub fn decode(bytes: &[u8]) -> Result<&str, Diagnostic> {
     }
     let text = std::str::from_utf8(bytes).map_err(|e| {
         let at = e.valid_up_to();
-        Diagnostic::error("E0002", "the file is not valid UTF-8 text", Span::new(at, at + 1), "invalid byte here")
-            .with_help("case files are UTF-8 text; is this a binary file?")
+        Diagnostic::error(
+            "E0002",
+            "the file is not valid UTF-8 text",
+            Span::new(at, at + 1),
+            "invalid byte here",
+        )
+        .with_help("case files are UTF-8 text; is this a binary file?")
     })?;
     if let Some(at) = text.find('\0') {
-        return Err(Diagnostic::error("E0002", "the file contains a NUL byte", Span::new(at, at + 1), "NUL byte")
-            .with_help("case files are text; is this a binary file?"));
+        return Err(Diagnostic::error(
+            "E0002",
+            "the file contains a NUL byte",
+            Span::new(at, at + 1),
+            "NUL byte",
+        )
+        .with_help("case files are text; is this a binary file?"));
     }
     Ok(text)
 }
@@ -56,11 +67,18 @@ pub fn parse_bytes(bytes: &[u8]) -> Result<File, Diagnostic> {
 /// Parses a case file.
 pub fn parse(source: &str) -> Result<File, Diagnostic> {
     if source.len() > MAX_SOURCE_BYTES {
-        return decode(source.as_bytes()).map(|_| File { items: vec![], comments: vec![] });
+        return decode(source.as_bytes()).map(|_| File {
+            items: vec![],
+            comments: vec![],
+        });
     }
     let scan = scan(source)?;
     let pairs = DemParser::parse(Rule::file, source).map_err(|e| syntax_error(source, e))?;
-    let mut b = Builder { depth: 0, src: source, comments: scan.comments.iter().map(|c| c.span).collect() };
+    let mut b = Builder {
+        depth: 0,
+        src: source,
+        comments: scan.comments.iter().map(|c| c.span).collect(),
+    };
     let mut items = Vec::new();
     for pair in pairs.take(1) {
         for p in inner(pair) {
@@ -72,17 +90,27 @@ pub fn parse(source: &str) -> Result<File, Diagnostic> {
             }
         }
     }
-    Ok(File { items, comments: scan.comments })
+    Ok(File {
+        items,
+        comments: scan.comments,
+    })
 }
 
 /// Parses a single expression (used for `--set NAME=VALUE`).
 pub fn parse_expr(source: &str) -> Result<Expr, Diagnostic> {
     scan(source)?;
     let mut pairs = DemParser::parse(Rule::expr, source).map_err(|e| syntax_error(source, e))?;
-    let pair = pairs.next().ok_or_else(|| Diagnostic::error("E0001", "expected an expression", Span::new(0, 0), ""))?;
+    let pair = pairs
+        .next()
+        .ok_or_else(|| Diagnostic::error("E0001", "expected an expression", Span::new(0, 0), ""))?;
     let end = pair.as_span().end();
     if source[end..].trim().is_empty() {
-        Builder { depth: 0, src: source, comments: vec![] }.expr(pair)
+        Builder {
+            depth: 0,
+            src: source,
+            comments: vec![],
+        }
+        .expr(pair)
     } else {
         Err(Diagnostic::error(
             "E0001",
@@ -108,7 +136,10 @@ fn scan(source: &str) -> Result<Scan, Diagnostic> {
         match bytes[i] {
             b'/' if bytes.get(i + 1) == Some(&b'/') => {
                 let end = source[i..].find('\n').map(|n| i + n).unwrap_or(bytes.len());
-                comments.push(Comment { text: source[i..end].trim_end().to_string(), span: Span::new(i, end) });
+                comments.push(Comment {
+                    text: source[i..end].trim_end().to_string(),
+                    span: Span::new(i, end),
+                });
                 i = end;
             }
             b'/' if bytes.get(i + 1) == Some(&b'*') => {
@@ -122,7 +153,10 @@ fn scan(source: &str) -> Result<Scan, Diagnostic> {
                     .with_help("close it with */"));
                 };
                 let end = i + 2 + n + 2;
-                comments.push(Comment { text: source[i..end].to_string(), span: Span::new(i, end) });
+                comments.push(Comment {
+                    text: source[i..end].to_string(),
+                    span: Span::new(i, end),
+                });
                 i = end;
             }
             b'"' => {
@@ -235,7 +269,10 @@ fn syntax_error(source: &str, e: pest::error::Error<Rule>) -> Diagnostic {
             names.sort();
             names.dedup();
             // Operators are always possible after a value; listing them drowns the useful part.
-            let ops = ["`||`", "`&&`", "`==`", "`!=`", "`<=`", "`>=`", "`<`", "`>`", "`+`", "`-`", "`*`", "`/`", "`^`", "`.`"];
+            let ops = [
+                "`||`", "`&&`", "`==`", "`!=`", "`<=`", "`>=`", "`<`", "`>`", "`+`", "`-`", "`*`",
+                "`/`", "`^`", "`.`",
+            ];
             let has_ops = names.iter().any(|n| ops.contains(n));
             names.retain(|n| !ops.contains(n));
             if has_ops {
@@ -265,11 +302,19 @@ fn syntax_error(source: &str, e: pest::error::Error<Rule>) -> Diagnostic {
     let mut d = Diagnostic::error("E0001", message, Span::new(pos, pos + len), label);
     if let Some(t) = &found {
         // `x == 1` where a field or an assignment was expected, or `if a = b` in a condition.
-        let in_expr = expected.as_deref().is_some_and(|x| x.contains("an operator"));
-        if t == "=" && (source[..pos].trim_end().ends_with('=') || source[pos + 1..].starts_with('=') || in_expr) {
+        let in_expr = expected
+            .as_deref()
+            .is_some_and(|x| x.contains("an operator"));
+        if t == "="
+            && (source[..pos].trim_end().ends_with('=')
+                || source[pos + 1..].starts_with('=')
+                || in_expr)
+        {
             d = d.with_help("`==` compares; a single `=` assigns");
         } else if t.chars().all(|c| c.is_ascii_digit() || c == '.') {
-            d = d.with_help("a number cannot follow a value directly: did you forget an operator or a comma?");
+            d = d.with_help(
+                "a number cannot follow a value directly: did you forget an operator or a comma?",
+            );
         }
     }
     d
@@ -279,12 +324,19 @@ fn token_at(source: &str, pos: usize) -> Option<String> {
     let rest = source.get(pos..)?;
     let c = rest.chars().next()?;
     let len = if c.is_alphanumeric() || c == '_' {
-        rest.char_indices().find(|(_, c)| !(c.is_alphanumeric() || *c == '_' || *c == '.')).map(|(i, _)| i).unwrap_or(rest.len())
+        rest.char_indices()
+            .find(|(_, c)| !(c.is_alphanumeric() || *c == '_' || *c == '.'))
+            .map(|(i, _)| i)
+            .unwrap_or(rest.len())
     } else {
         c.len_utf8()
     };
     let t = &rest[..len.min(40)];
-    let t = if t.is_char_boundary(t.len()) { t } else { &rest[..c.len_utf8()] };
+    let t = if t.is_char_boundary(t.len()) {
+        t
+    } else {
+        &rest[..c.len_utf8()]
+    };
     Some(t.to_string())
 }
 
@@ -322,7 +374,10 @@ fn inner_ident(p: Pair<Rule>) -> Ident {
     let span = span_of(&p);
     match inner(p).find(|q| q.as_rule() == Rule::ident) {
         Some(q) => ident(q),
-        None => Ident { name: String::new(), span },
+        None => Ident {
+            name: String::new(),
+            span,
+        },
     }
 }
 
@@ -342,7 +397,11 @@ impl Builder<'_> {
         loop {
             let trimmed = self.src[s.start..end].trim_end();
             end = s.start + trimmed.len();
-            match self.comments.iter().find(|c| c.end == end && c.start >= s.start) {
+            match self
+                .comments
+                .iter()
+                .find(|c| c.end == end && c.start >= s.start)
+            {
                 Some(c) => end = c.start,
                 None => break,
             }
@@ -353,8 +412,18 @@ impl Builder<'_> {
     fn decl(&mut self, p: Pair<Rule>) -> R<Decl> {
         let span = self.span(&p);
         let mut it = inner(p);
-        let keyword = it.next().map(ident).unwrap_or(Ident { name: String::new(), span });
-        let mut d = Decl { keyword, name: None, partner: None, value: None, body: None, span };
+        let keyword = it.next().map(ident).unwrap_or(Ident {
+            name: String::new(),
+            span,
+        });
+        let mut d = Decl {
+            keyword,
+            name: None,
+            partner: None,
+            value: None,
+            body: None,
+            span,
+        };
         for q in it {
             match q.as_rule() {
                 Rule::decl_name => d.name = Some(inner_ident(q)),
@@ -374,8 +443,14 @@ impl Builder<'_> {
                 Rule::field => {
                     let fspan = self.span(&q);
                     let mut it = inner(q);
-                    let (Some(k), Some(v)) = (it.next(), it.next()) else { continue };
-                    entries.push(Entry::Field(Field { key: ident(k), value: self.value(v)?, span: fspan }));
+                    let (Some(k), Some(v)) = (it.next(), it.next()) else {
+                        continue;
+                    };
+                    entries.push(Entry::Field(Field {
+                        key: ident(k),
+                        value: self.value(v)?,
+                        span: fspan,
+                    }));
                 }
                 Rule::block => {
                     let bspan = self.span(&q);
@@ -391,7 +466,12 @@ impl Builder<'_> {
                         }
                     }
                     if let (Some(kind), Some(body)) = (kind, body) {
-                        entries.push(Entry::Block(Block { kind, name, body, span: bspan }));
+                        entries.push(Entry::Block(Block {
+                            kind,
+                            name,
+                            body,
+                            span: bspan,
+                        }));
                     }
                 }
                 _ => {}
@@ -405,10 +485,16 @@ impl Builder<'_> {
         match p.as_rule() {
             Rule::ctor => {
                 let mut it = inner(p);
-                let kind = it.next().map(ident).unwrap_or(Ident { name: String::new(), span });
+                let kind = it.next().map(ident).unwrap_or(Ident {
+                    name: String::new(),
+                    span,
+                });
                 let body = match it.next() {
                     Some(b) => self.body(b)?,
-                    None => Body { entries: vec![], span },
+                    None => Body {
+                        entries: vec![],
+                        span,
+                    },
                 };
                 Ok(Value::Ctor(kind, body, span))
             }
@@ -445,11 +531,19 @@ impl Builder<'_> {
         Ok(e)
     }
 
-    fn climb(&mut self, parts: &[Pair<Rule>], pos: &mut usize, min_prec: u8, span: Span) -> R<Expr> {
+    fn climb(
+        &mut self,
+        parts: &[Pair<Rule>],
+        pos: &mut usize,
+        min_prec: u8,
+        span: Span,
+    ) -> R<Expr> {
         let mut lhs = self.unary(parts, pos, span)?;
         let mut chain = 0usize;
         while let Some(op_pair) = parts.get(*pos) {
-            let Some(op) = binop(op_pair.as_rule()) else { break };
+            let Some(op) = binop(op_pair.as_rule()) else {
+                break;
+            };
             let prec = op.precedence();
             if prec < min_prec {
                 break;
@@ -471,14 +565,26 @@ impl Builder<'_> {
                 .with_help("split the expression with `let`"));
             }
             let s = lhs.span.to(rhs.span);
-            lhs = Expr { kind: ExprKind::Binary { op, lhs: Box::new(lhs), rhs: Box::new(rhs) }, span: s };
+            lhs = Expr {
+                kind: ExprKind::Binary {
+                    op,
+                    lhs: Box::new(lhs),
+                    rhs: Box::new(rhs),
+                },
+                span: s,
+            };
         }
         Ok(lhs)
     }
 
     fn unary(&mut self, parts: &[Pair<Rule>], pos: &mut usize, span: Span) -> R<Expr> {
         let Some(p) = parts.get(*pos) else {
-            return Err(Diagnostic::error("E0001", "expected an expression", span, ""));
+            return Err(Diagnostic::error(
+                "E0001",
+                "expected an expression",
+                span,
+                "",
+            ));
         };
         let op = match p.as_rule() {
             Rule::neg => Some(UnOp::Neg),
@@ -493,20 +599,36 @@ impl Builder<'_> {
             let operand = self.climb_prefix(parts, pos, span)?;
             self.depth -= 1;
             let s = Span::new(start, operand.span.end);
-            return Ok(Expr { kind: ExprKind::Unary { op, expr: Box::new(operand) }, span: s });
+            return Ok(Expr {
+                kind: ExprKind::Unary {
+                    op,
+                    expr: Box::new(operand),
+                },
+                span: s,
+            });
         }
         *pos += 1;
         let mut e = self.primary(p.clone())?;
+        // Each `.x` deepens the tree by one; the depth is given back once the chain is built.
+        let mut members = 0;
         while let Some(q) = parts.get(*pos) {
             if q.as_rule() != Rule::member {
                 break;
             }
             *pos += 1;
             self.enter(span)?;
+            members += 1;
             let member = inner_ident(q.clone());
             let s = e.span.to(member.span);
-            e = Expr { kind: ExprKind::Member { expr: Box::new(e), member }, span: s };
+            e = Expr {
+                kind: ExprKind::Member {
+                    expr: Box::new(e),
+                    member,
+                },
+                span: s,
+            };
         }
+        self.depth -= members;
         Ok(e)
     }
 
@@ -517,7 +639,14 @@ impl Builder<'_> {
                 *pos += 1;
                 let rhs = self.climb(parts, pos, BinOp::Pow.precedence(), span)?;
                 let s = base.span.to(rhs.span);
-                return Ok(Expr { kind: ExprKind::Binary { op: BinOp::Pow, lhs: Box::new(base), rhs: Box::new(rhs) }, span: s });
+                return Ok(Expr {
+                    kind: ExprKind::Binary {
+                        op: BinOp::Pow,
+                        lhs: Box::new(base),
+                        rhs: Box::new(rhs),
+                    },
+                    span: s,
+                });
             }
         }
         Ok(base)
@@ -529,11 +658,19 @@ impl Builder<'_> {
             Rule::quantity => {
                 let mut it = inner(p);
                 let num = it.next();
-                let text = num.as_ref().map(|n| n.as_str().to_string()).unwrap_or_default();
+                let text = num
+                    .as_ref()
+                    .map(|n| n.as_str().to_string())
+                    .unwrap_or_default();
                 let value: f64 = text.parse().unwrap_or(f64::NAN);
                 if !value.is_finite() {
-                    return Err(Diagnostic::error("E0005", format!("number `{text}` is out of range"), span, "too large for a 64-bit float")
-                        .with_help("the largest finite value is about 1.8e308"));
+                    return Err(Diagnostic::error(
+                        "E0005",
+                        format!("number `{text}` is out of range"),
+                        span,
+                        "too large for a 64-bit float",
+                    )
+                    .with_help("the largest finite value is about 1.8e308"));
                 }
                 let unit = it.next().map(|u| unit(u, false)).transpose()?;
                 ExprKind::Number { value, text, unit }
@@ -557,10 +694,17 @@ impl Builder<'_> {
                     }
                 }
                 if items.len() == 1 && !trailing_comma {
-                    let inner = items.pop().map(Box::new).ok_or_else(|| Diagnostic::error("E0001", "empty parentheses", span, ""))?;
+                    let inner = items
+                        .pop()
+                        .map(Box::new)
+                        .ok_or_else(|| Diagnostic::error("E0001", "empty parentheses", span, ""))?;
                     ExprKind::Paren { inner, unit: unit_ }
                 } else {
-                    ExprKind::Tuple { items, unit: unit_, trailing_comma }
+                    ExprKind::Tuple {
+                        items,
+                        unit: unit_,
+                        trailing_comma,
+                    }
                 }
             }
             Rule::string => {
@@ -570,7 +714,10 @@ impl Builder<'_> {
             Rule::var => ExprKind::Var(inner_ident(p)),
             Rule::call => {
                 let mut it = inner(p);
-                let func = it.next().map(ident).unwrap_or(Ident { name: String::new(), span });
+                let func = it.next().map(ident).unwrap_or(Ident {
+                    name: String::new(),
+                    span,
+                });
                 let mut args = Vec::new();
                 for a in it {
                     let mut name = None;
@@ -588,19 +735,33 @@ impl Builder<'_> {
                 ExprKind::Call { func, args }
             }
             Rule::if_expr => {
-                let parts: Vec<Pair<Rule>> = inner(p).filter(|q| q.as_rule() != Rule::else_if).collect();
-                let mut exprs = parts.into_iter().map(|q| self.expr(q)).collect::<R<Vec<_>>>()?;
-                let otherwise = exprs.pop().ok_or_else(|| Diagnostic::error("E0001", "incomplete if", span, ""))?;
+                let parts: Vec<Pair<Rule>> =
+                    inner(p).filter(|q| q.as_rule() != Rule::else_if).collect();
+                let mut exprs = parts
+                    .into_iter()
+                    .map(|q| self.expr(q))
+                    .collect::<R<Vec<_>>>()?;
+                let otherwise = exprs
+                    .pop()
+                    .ok_or_else(|| Diagnostic::error("E0001", "incomplete if", span, ""))?;
                 let mut branches = Vec::new();
                 let mut it = exprs.into_iter();
                 while let (Some(c), Some(v)) = (it.next(), it.next()) {
                     branches.push((c, v));
                 }
-                ExprKind::If { branches, otherwise: Box::new(otherwise) }
+                ExprKind::If {
+                    branches,
+                    otherwise: Box::new(otherwise),
+                }
             }
             Rule::expr => return self.expr(p),
             r => {
-                return Err(Diagnostic::error("E0001", format!("unexpected {r:?} in an expression"), span, ""));
+                return Err(Diagnostic::error(
+                    "E0001",
+                    format!("unexpected {r:?} in an expression"),
+                    span,
+                    "",
+                ));
             }
         };
         Ok(Expr { kind, span })
@@ -609,9 +770,15 @@ impl Builder<'_> {
     fn law(&mut self, p: Pair<Rule>) -> R<Law> {
         let span = self.span(&p);
         let mut it = inner(p);
-        let name = it.next().map(ident).unwrap_or(Ident { name: String::new(), span });
+        let name = it.next().map(ident).unwrap_or(Ident {
+            name: String::new(),
+            span,
+        });
         let mut params = None;
-        let mut kind = Ident { name: String::new(), span };
+        let mut kind = Ident {
+            name: String::new(),
+            span,
+        };
         let mut body = Vec::new();
         let mut body_span = span;
         for q in it {
@@ -621,7 +788,10 @@ impl Builder<'_> {
                     for lp in inner(q) {
                         let lspan = self.span(&lp);
                         let mut pit = inner(lp);
-                        let pname = pit.next().map(ident).unwrap_or(Ident { name: String::new(), span: lspan });
+                        let pname = pit.next().map(ident).unwrap_or(Ident {
+                            name: String::new(),
+                            span: lspan,
+                        });
                         let mut ty = None;
                         let mut default = None;
                         for r in pit {
@@ -630,7 +800,12 @@ impl Builder<'_> {
                                 _ => default = Some(self.expr(r)?),
                             }
                         }
-                        ps.push(LawParam { name: pname, ty, default, span: lspan });
+                        ps.push(LawParam {
+                            name: pname,
+                            ty,
+                            default,
+                            span: lspan,
+                        });
                     }
                     params = Some(ps);
                 }
@@ -642,7 +817,14 @@ impl Builder<'_> {
                 _ => {}
             }
         }
-        Ok(Law { name, params, kind, body, body_span, span })
+        Ok(Law {
+            name,
+            params,
+            kind,
+            body,
+            body_span,
+            span,
+        })
     }
 
     fn stmts(&mut self, p: Pair<Rule>) -> R<Vec<Stmt>> {
@@ -657,7 +839,10 @@ impl Builder<'_> {
         match p.as_rule() {
             Rule::let_stmt => {
                 let mut it = inner(p);
-                let name = it.next().map(ident).unwrap_or(Ident { name: String::new(), span });
+                let name = it.next().map(ident).unwrap_or(Ident {
+                    name: String::new(),
+                    span,
+                });
                 let mut ty = None;
                 let mut value = None;
                 for q in it {
@@ -666,33 +851,62 @@ impl Builder<'_> {
                         _ => value = Some(self.expr(q)?),
                     }
                 }
-                let value = value.ok_or_else(|| Diagnostic::error("E0001", "expected a value", span, ""))?;
-                Ok(Stmt::Let { name, ty, value, span })
+                let value = value
+                    .ok_or_else(|| Diagnostic::error("E0001", "expected a value", span, ""))?;
+                Ok(Stmt::Let {
+                    name,
+                    ty,
+                    value,
+                    span,
+                })
             }
             Rule::state_stmt => {
                 let mut it = inner(p);
-                let name = it.next().map(ident).unwrap_or(Ident { name: String::new(), span });
+                let name = it.next().map(ident).unwrap_or(Ident {
+                    name: String::new(),
+                    span,
+                });
                 let ty = match it.next() {
                     Some(q) => type_ann(q)?,
                     None => return Err(Diagnostic::error("E0001", "expected a type", span, "")),
                 };
                 let init = match it.next() {
                     Some(q) => self.expr(q)?,
-                    None => return Err(Diagnostic::error("E0001", "expected an initial value", span, "")),
+                    None => {
+                        return Err(Diagnostic::error(
+                            "E0001",
+                            "expected an initial value",
+                            span,
+                            "",
+                        ))
+                    }
                 };
-                Ok(Stmt::State { name, ty, init, span })
+                Ok(Stmt::State {
+                    name,
+                    ty,
+                    init,
+                    span,
+                })
             }
             Rule::assign => {
                 let mut it = inner(p);
-                let target = it.next().map(ident).unwrap_or(Ident { name: String::new(), span });
+                let target = it.next().map(ident).unwrap_or(Ident {
+                    name: String::new(),
+                    span,
+                });
                 let value = match it.next() {
                     Some(q) => self.expr(q)?,
                     None => return Err(Diagnostic::error("E0001", "expected a value", span, "")),
                 };
-                Ok(Stmt::Assign { target, value, span })
+                Ok(Stmt::Assign {
+                    target,
+                    value,
+                    span,
+                })
             }
             Rule::if_stmt => {
-                let parts: Vec<Pair<Rule>> = inner(p).filter(|q| q.as_rule() != Rule::else_if).collect();
+                let parts: Vec<Pair<Rule>> =
+                    inner(p).filter(|q| q.as_rule() != Rule::else_if).collect();
                 let mut branches = Vec::new();
                 let mut otherwise = None;
                 let mut it = parts.into_iter().peekable();
@@ -708,9 +922,18 @@ impl Builder<'_> {
                     };
                     branches.push((cond, body));
                 }
-                Ok(Stmt::If { branches, otherwise, span })
+                Ok(Stmt::If {
+                    branches,
+                    otherwise,
+                    span,
+                })
             }
-            r => Err(Diagnostic::error("E0001", format!("unexpected {r:?} in a law"), span, "")),
+            r => Err(Diagnostic::error(
+                "E0001",
+                format!("unexpected {r:?} in a law"),
+                span,
+                "",
+            )),
         }
     }
 
@@ -722,12 +945,18 @@ impl Builder<'_> {
             match q.as_rule() {
                 Rule::sched_dt => {
                     if let Some(e) = inner(q).next() {
-                        stmts.push(SchedStmt::Dt { value: self.expr(e)?, span: sspan });
+                        stmts.push(SchedStmt::Dt {
+                            value: self.expr(e)?,
+                            span: sspan,
+                        });
                     }
                 }
                 Rule::sched_run => {
                     if let Some(e) = inner(q).next() {
-                        stmts.push(SchedStmt::Run { duration: self.expr(e)?, span: sspan });
+                        stmts.push(SchedStmt::Run {
+                            duration: self.expr(e)?,
+                            span: sspan,
+                        });
                     }
                 }
                 Rule::sched_timed => {
@@ -738,13 +967,18 @@ impl Builder<'_> {
                     };
                     let time = match it.next() {
                         Some(e) => self.expr(e)?,
-                        None => return Err(Diagnostic::error("E0001", "expected a time", sspan, "")),
+                        None => {
+                            return Err(Diagnostic::error("E0001", "expected a time", sspan, ""))
+                        }
                     };
                     let mut actions = Vec::new();
                     for a in it {
                         let aspan = self.span(&a);
                         let mut ait = inner(a);
-                        let verb = ait.next().map(ident).unwrap_or(Ident { name: String::new(), span: aspan });
+                        let verb = ait.next().map(ident).unwrap_or(Ident {
+                            name: String::new(),
+                            span: aspan,
+                        });
                         let mut args = Vec::new();
                         let mut path = None;
                         let mut arrow = false;
@@ -757,7 +991,10 @@ impl Builder<'_> {
                                             Rule::arrow => arrow = true,
                                             Rule::string => {
                                                 let sp = self.span(&s);
-                                                let raw = inner(s).next().map(|x| x.as_str()).unwrap_or("");
+                                                let raw = inner(s)
+                                                    .next()
+                                                    .map(|x| x.as_str())
+                                                    .unwrap_or("");
                                                 path = Some((unescape(raw), sp));
                                             }
                                             _ => {}
@@ -767,9 +1004,20 @@ impl Builder<'_> {
                                 _ => {}
                             }
                         }
-                        actions.push(Action { verb, args, path, arrow, span: aspan });
+                        actions.push(Action {
+                            verb,
+                            args,
+                            path,
+                            arrow,
+                            span: aspan,
+                        });
                     }
-                    stmts.push(SchedStmt::Timed { when, time, actions, span: sspan });
+                    stmts.push(SchedStmt::Timed {
+                        when,
+                        time,
+                        actions,
+                        span: sspan,
+                    });
                 }
                 _ => {}
             }
@@ -807,15 +1055,27 @@ fn unit(p: Pair<Rule>, reciprocal: bool) -> R<Unit> {
             Rule::unit_factor => {
                 let fspan = span_of(&q);
                 let mut it = inner(q);
-                let symbol = it.next().map(|s| s.as_str().to_string()).unwrap_or_default();
+                let symbol = it
+                    .next()
+                    .map(|s| s.as_str().to_string())
+                    .unwrap_or_default();
                 let exponent = it.next().map(|e| e.as_str().to_string());
-                factors.push(UnitFactor { divide, symbol, exponent, span: fspan });
+                factors.push(UnitFactor {
+                    divide,
+                    symbol,
+                    exponent,
+                    span: fspan,
+                });
                 divide = false;
             }
             _ => {}
         }
     }
-    Ok(Unit { reciprocal, factors, span })
+    Ok(Unit {
+        reciprocal,
+        factors,
+        span,
+    })
 }
 
 fn type_ann(p: Pair<Rule>) -> R<TypeAnn> {
@@ -842,7 +1102,11 @@ fn type_ann(p: Pair<Rule>) -> R<TypeAnn> {
             _ => {}
         }
     }
-    Ok(TypeAnn { vector, unit: u, span })
+    Ok(TypeAnn {
+        vector,
+        unit: u,
+        span,
+    })
 }
 
 fn unescape(raw: &str) -> String {
