@@ -1471,15 +1471,7 @@ impl Ctx {
             Value::Ctor(kind, body, _) => match kind.name.as_str() {
                 "sphere" => {
                     let f = Fields::new(body, &what, owner, &["radius"], &[], &mut self.diags);
-                    let r = f.num(
-                        "radius",
-                        LENGTH,
-                        Bound::Excl(0.0),
-                        Bound::None,
-                        Some("1 mm"),
-                        env,
-                        &mut self.diags,
-                    )?;
+                    let r = f.positive("radius", LENGTH, Some("1 mm"), env, &mut self.diags)?;
                     Some((
                         ShapeKind::Sphere { radius: r },
                         r,
@@ -1501,15 +1493,9 @@ impl Ctx {
                         let c = sf
                             .vec3("center", LENGTH, None, env, &mut self.diags)
                             .unwrap_or([0.0; 3]);
-                        if let Some(r) = sf.num(
-                            "radius",
-                            LENGTH,
-                            Bound::Excl(0.0),
-                            Bound::None,
-                            Some("0.5 mm"),
-                            env,
-                            &mut self.diags,
-                        ) {
+                        if let Some(r) =
+                            sf.positive("radius", LENGTH, Some("0.5 mm"), env, &mut self.diags)
+                        {
                             spheres.push(ClumpSphere {
                                 center: c,
                                 radius: r,
@@ -1941,24 +1927,8 @@ impl Ctx {
             "cylinder" => {
                 let center = f.vec3("center", LENGTH, Some("(0, 0, 0) mm"), env, &mut self.diags);
                 let axis = self.axis(&f, env);
-                let radius = f.num(
-                    "radius",
-                    LENGTH,
-                    Bound::Excl(0.0),
-                    Bound::None,
-                    Some("50 mm"),
-                    env,
-                    &mut self.diags,
-                );
-                let length = f.num(
-                    "length",
-                    LENGTH,
-                    Bound::Excl(0.0),
-                    Bound::None,
-                    None,
-                    env,
-                    &mut self.diags,
-                );
+                let radius = f.positive("radius", LENGTH, Some("50 mm"), env, &mut self.diags);
+                let length = f.positive("length", LENGTH, None, env, &mut self.diags);
                 let inside = f.boolean("inside", env, &mut self.diags).unwrap_or(true);
                 Some(WallKind::Cylinder {
                     center: center?,
@@ -2207,15 +2177,7 @@ impl Ctx {
                     &[],
                     &mut self.diags,
                 );
-                let spacing = pf.num(
-                    "spacing",
-                    LENGTH,
-                    Bound::Excl(0.0),
-                    Bound::None,
-                    Some("2.2 mm"),
-                    env,
-                    &mut self.diags,
-                );
+                let spacing = pf.positive("spacing", LENGTH, Some("2.2 mm"), env, &mut self.diags);
                 let margin = pf
                     .num(
                         "margin",
@@ -2295,15 +2257,7 @@ impl Ctx {
                         seed,
                     })
                 } else {
-                    let rate = pf.num(
-                        "rate",
-                        FREQ,
-                        Bound::Excl(0.0),
-                        Bound::None,
-                        Some("1000 Hz"),
-                        env,
-                        &mut self.diags,
-                    )?;
+                    let rate = pf.positive("rate", FREQ, Some("1000 Hz"), env, &mut self.diags)?;
                     let start = pf
                         .num(
                             "start",
@@ -2436,20 +2390,10 @@ impl Ctx {
             &["inlet", "outlet", "wall", "slip"],
             &mut self.diags,
         );
-        let density = f.num(
-            "density",
-            DENSITY,
-            Bound::Excl(0.0),
-            Bound::None,
-            Some("1.2 kg/m^3"),
-            env,
-            &mut self.diags,
-        );
-        let viscosity = f.num(
+        let density = f.positive("density", DENSITY, Some("1.2 kg/m^3"), env, &mut self.diags);
+        let viscosity = f.positive(
             "viscosity",
             VISCOSITY,
-            Bound::Excl(0.0),
-            Bound::None,
             Some("1.8e-5 Pa*s"),
             env,
             &mut self.diags,

@@ -225,6 +225,26 @@ impl<'a> Fields<'a> {
         Some(x)
     }
 
+    /// A positive scalar of dimension `dim` in SI (the common case: sizes, moduli, densities).
+    pub fn positive(
+        &self,
+        key: &str,
+        dim: Dim,
+        required: Option<&str>,
+        env: &dyn Env,
+        diags: &mut Vec<Diagnostic>,
+    ) -> Option<f64> {
+        self.num(
+            key,
+            dim,
+            Bound::Excl(0.0),
+            Bound::None,
+            required,
+            env,
+            diags,
+        )
+    }
+
     /// A whole number ≥ `min`, at most `max`.
     #[allow(clippy::too_many_arguments)]
     pub fn int(
