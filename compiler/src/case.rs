@@ -679,24 +679,14 @@ impl Ctx {
                 &[],
                 &mut self.diags,
             );
-            let density = f.num(
+            let density = f.positive(
                 "density",
                 DENSITY,
-                Bound::Excl(0.0),
-                Bound::None,
                 Some("2500 kg/m^3"),
                 &penv,
                 &mut self.diags,
             );
-            let young = f.num(
-                "young",
-                PRESSURE,
-                Bound::Excl(0.0),
-                Bound::None,
-                Some("5 MPa"),
-                &penv,
-                &mut self.diags,
-            );
+            let young = f.positive("young", PRESSURE, Some("5 MPa"), &penv, &mut self.diags);
             let poisson = f.num(
                 "poisson",
                 ONE,
@@ -706,15 +696,7 @@ impl Ctx {
                 &penv,
                 &mut self.diags,
             );
-            let yield_stress = f.num(
-                "yield_stress",
-                PRESSURE,
-                Bound::Excl(0.0),
-                Bound::None,
-                None,
-                &penv,
-                &mut self.diags,
-            );
+            let yield_stress = f.positive("yield_stress", PRESSURE, None, &penv, &mut self.diags);
             mat_index.insert(m.name.name.clone(), mats.len());
             mats.push(Material {
                 name: m.name.name.clone(),
@@ -1340,7 +1322,7 @@ impl Ctx {
                         .insert("dt".into(), CVal::Num(dt_val.unwrap_or(1.0), TIME));
                 }
                 let unit_dt = dt_val.unwrap_or(1.0);
-                let fluid_steps = f.num("fluid_dt", TIME, Bound::Excl(0.0), Bound::None, Some("50 * dt"), &penv, &mut self.diags).and_then(|x| {
+                let fluid_steps = f.positive("fluid_dt", TIME, Some("50 * dt"), &penv, &mut self.diags).and_then(|x| {
                     let n = x / unit_dt;
                     let span = f.get("fluid_dt").map(|f| f.value.span()).unwrap_or(d.span);
                     if (n - n.round()).abs() > 1e-6 * n.max(1.0) || n.round() < 1.0 {
