@@ -5,7 +5,9 @@
 //! - the same case stepped with its contact laws JIT-compiled, hand-written in Rust behind the
 //!   same C ABI (the runtime's reference kernels, where the law has one), and interpreted.
 //!   Runs alternate between the variants, so that drift on a shared machine hits all alike,
-//!   and the figures are ratios against the JIT measured in the same invocation.
+//!   and the figures are ratios against the JIT measured in the same invocation;
+//! - with `--baseline NAME=VALUE`, the case against itself under further overrides (say
+//!   ellipsoids against spheres, `aspect=1`), alternating, as a ratio of particle-steps/s.
 
 use dem_compiler::kernels::{assemble, LawEngine, Specialise};
 use dem_compiler::laws::CheckedLaw;
@@ -297,5 +299,65 @@ pub fn run(
             );
         }
     }
+    Ok(())
+}
+
+/// One side of a comparison: the scene, its checked laws and time step.
+pub type Variant<'a> = (&'a Scene, &'a [CheckedLaw], f64);
+
+/// The case against its baseline (the same case under further overrides, named `label`):
+/// alternating runs of `o.steps` steps with JIT-compiled laws; prints each side's median
+/// particle-steps/s and the ratio case / baseline.
+pub fn compare(
+    case: Variant,
+    baseline: Variant,
+    label: &str,
+    base: &Path,
+    o: &BenchOptions,
+) -> Result<(), String> {
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if o.threads > 0 {
+        builder = builder.num_threads(o.threads);
+    }
+    let pool = builder.build().map_err(|e| e.to_string())?;
+    let threads = pool.current_num_threads();
+    let sides = [("case", case), ("baseline", baseline)];
+    let mut rates: Vec<Vec<f64>> = vec![vec![]; 2];
+    let mut contacts = [0usize; 2];
+    let mut particles = [0usize; 2];
+    for rep in 0..o.repeat.max(1) {
+        for (v, (name, (scene, laws, dt))) in sides.iter().enumerate() {
+            let laws = assemble(scene, laws, LawEngine::Jit, Specialise::PerPair)
+                .map_err(|e| e.to_string())?
+                .laws;
+            let (t, c, np) = time_run(scene, laws, *dt, base, o.steps, &pool)?;
+            contacts[v] = c.len();
+            particles[v] = np;
+            let rate = np as f64 * o.steps as f64 / t;
+            eprintln!(
+                "  run {}/{} {name:<8} {t:.3} s  {rate:.3e} particle-steps/s",
+                rep + 1,
+                o.repeat.max(1)
+            );
+            rates[v].push(rate);
+        }
+    }
+    let med: Vec<f64> = rates.iter_mut().map(|r| median(r)).collect();
+    println!(
+        "{}: {} steps, {threads} threads, median of {} alternating runs",
+        case.0.name,
+        o.steps,
+        o.repeat.max(1)
+    );
+    for (v, (name, _)) in sides.iter().enumerate() {
+        println!(
+            "  {name:<8} {:>10.3e} particle-steps/s  ({} particles, {} contacts at the end)",
+            med[v], particles[v], contacts[v]
+        );
+    }
+    println!(
+        "  case / baseline ({label}): {:.3}× the baseline's particle-steps/s",
+        med[0] / med[1]
+    );
     Ok(())
 }

@@ -101,6 +101,10 @@ enum Command {
         /// Override a parameter: NAME=VALUE.
         #[arg(long = "set", value_name = "NAME=VALUE")]
         set: Vec<String>,
+        /// Instead of the law variants, compare the case with itself under these further
+        /// overrides (the baseline), alternating runs: e.g. `--baseline aspect=1`.
+        #[arg(long = "baseline", value_name = "NAME=VALUE")]
+        baseline: Vec<String>,
     },
     /// Compile a case and run its schedule.
     Run {
@@ -160,6 +164,7 @@ fn main() -> ExitCode {
             threads,
             interp,
             set,
+            baseline,
         } => cmd_bench(
             &case,
             &bench::BenchOptions {
@@ -169,6 +174,7 @@ fn main() -> ExitCode {
                 interp,
             },
             &set,
+            &baseline,
         ),
         Command::Run {
             case,
@@ -611,7 +617,12 @@ fn cmd_run(
     }
 }
 
-fn cmd_bench(case: &Path, o: &bench::BenchOptions, set: &[String]) -> ExitCode {
+fn cmd_bench(
+    case: &Path,
+    o: &bench::BenchOptions,
+    set: &[String],
+    baseline: &[String],
+) -> ExitCode {
     let Loaded {
         laws, scene, dt, ..
     } = match load(case, set, false) {
@@ -620,7 +631,23 @@ fn cmd_bench(case: &Path, o: &bench::BenchOptions, set: &[String]) -> ExitCode {
     };
     // The compiler has resolved the scene's file paths against the case's folder already.
     let base = Path::new("");
-    match bench::run(&scene, &laws, dt, base, o) {
+    let result = if baseline.is_empty() {
+        bench::run(&scene, &laws, dt, base, o)
+    } else {
+        let both: Vec<String> = set.iter().chain(baseline).cloned().collect();
+        let b = match load(case, &both, false) {
+            Ok(l) => l,
+            Err(code) => return code,
+        };
+        bench::compare(
+            (&scene, &laws, dt),
+            (&b.scene, &b.laws, b.dt),
+            &baseline.join(" "),
+            base,
+            o,
+        )
+    };
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");

@@ -280,6 +280,10 @@ pub struct Simulation {
     lost_count: u64,
     outputs: Option<Vec<OutputSlot>>,
     walls_version: u64,
+    /// Per shape, its exact surface (ellipsoid, superquadric), if any.
+    surfaces: Vec<Option<crate::exact::Surface>>,
+    /// Whether a group uses a shape with an exact surface.
+    any_exact: bool,
 }
 
 impl std::fmt::Debug for Simulation {
@@ -385,10 +389,28 @@ impl Simulation {
             })
             .collect::<Result<_, _>>()?;
 
+        let surfaces: Vec<_> = shapes
+            .iter()
+            .map(|s| s.exact.map(crate::exact::Surface::new))
+            .collect();
+        let any_exact = surfaces.iter().any(Option::is_some);
         let mut walls = WallState::box_faces(&scene.domain);
         let box_walls = walls.len();
         for w in &scene.walls {
             walls.push(WallState::from_scene(w, base_dir)?);
+        }
+        if any_exact {
+            if let Some(w) = walls
+                .iter()
+                .find(|w| matches!(w.geom, crate::walls::WallGeom::Mesh { .. }))
+            {
+                return Err(RuntimeError::Unsupported(format!(
+                    "mesh wall `{}` with ellipsoid or superquadric particles: contact of an exact \
+                     surface with a triangle mesh is not supported yet (planes, boxes and \
+                     cylinders are); run the particles as clump_of(shape, spheres = N)",
+                    w.name
+                )));
+            }
         }
         if walls.len() > contact::MAX_WALLS {
             return Err(RuntimeError::Unsupported(format!(
@@ -496,6 +518,8 @@ impl Simulation {
             lost_count: 0,
             outputs: None,
             walls_version: 0,
+            surfaces,
+            any_exact,
         };
         sim.schedule
             .events
@@ -740,14 +764,32 @@ impl Simulation {
             &self.table,
             self.nmat,
         );
-        out.extend(contact::wall_contacts(
+        let mut walls = contact::wall_contacts(
             &self.walls,
             &self.spheres,
             &bodies,
             &self.pbox,
             &self.table,
             self.nmat,
-        ));
+        );
+        if self.any_exact {
+            // The sphere functions saw bounding spheres; the exact contacts are the ones the
+            // last evaluation computed (with its velocities).
+            let ex = crate::exact::Exact {
+                surface: &self.surfaces,
+                shape: &p.shape,
+                quat: &p.quat,
+            };
+            let sph = &self.spheres;
+            let exact = |s: u32| ex.is_exact(sph, s as usize);
+            out.retain(|c| !(exact(c.a) || exact(c.b)));
+            walls.retain(|c| !exact(c.a));
+            let (xp, xw) = self.forces.exact_contacts();
+            out.extend_from_slice(xp);
+            walls.extend_from_slice(xw);
+            walls.sort_by_key(|c| c.key);
+        }
+        out.extend(walls);
         out
     }
 
@@ -875,6 +917,11 @@ impl Simulation {
             nlist: &self.nlist,
             laws: &self.laws,
             dt: self.dt,
+            exact: self.any_exact.then_some(crate::exact::Exact {
+                surface: &self.surfaces,
+                shape: &p.shape,
+                quat: &p.quat,
+            }),
         };
         let sums = crate::forces::Sums {
             force: &mut p.force,

@@ -29,6 +29,7 @@ use crate::contact::{
     pair_props, pair_touch, sphere_wall_hits, wall_geom, Bodies, ContactGeom, ContactSet,
     PairProps, CHUNK,
 };
+use crate::exact::Exact;
 use crate::grid::{NeighborList, PeriodicBox};
 use crate::law::{ContactLaw, CONTACT_INPUT_COLUMNS, CONTACT_OUTPUT_COLUMNS};
 use crate::math::Vec3;
@@ -51,11 +52,17 @@ const NEW_CONTACT: u32 = u32::MAX;
 /// Marks a wall in [`ForceRec::j`].
 const WALL_J: u32 = 1 << 31;
 
+/// No precomputed exact-surface geometry for a [`WallContact`].
+const NOT_EXACT: u32 = u32::MAX;
+
 /// A sphere–wall contact found this step.
 #[derive(Debug, Clone, Copy)]
 struct WallContact {
     s: u32,
     w: u32,
+    /// Index of the contact's geometry in `Forces::xwalls` for an exact body, else
+    /// [`NOT_EXACT`] (the geometry then follows from `hit`).
+    exact: u32,
     /// The sphere centre the hit was computed for (wrapped for a mesh).
     x: Vec3,
     hit: WallHit,
@@ -153,6 +160,9 @@ pub struct World<'a> {
     pub laws: &'a [ContactLaw],
     /// Time step, s.
     pub dt: f64,
+    /// The exact surfaces, when any particle has one (`None`: a scene of spheres and clumps,
+    /// which then takes no exact-surface branch at all).
+    pub exact: Option<Exact<'a>>,
 }
 
 /// Where the sums go.
@@ -182,7 +192,10 @@ pub struct Outcome {
 /// This step's contacts, shared with the workers.
 struct Found<'a> {
     touch: &'a [u32],
+    /// Pair contacts of exact bodies (after the sphere pairs in contact order).
+    xpairs: &'a [ContactGeom],
     walls: &'a [WallContact],
+    xwalls: &'a [ContactGeom],
     /// Per interaction, its contacts' global indices; empty with a single interaction.
     items: &'a [Vec<u32>],
 }
@@ -193,7 +206,22 @@ pub struct Forces {
     blocks: Vec<Vec<u32>>,
     /// Touching neighbour-list pairs (indices into `nlist.pairs`), in list order.
     touch: Vec<u32>,
+    /// Per block, the candidate pairs with an exact body whose bounding spheres overlap.
+    xblocks: Vec<Vec<u32>>,
+    /// Those candidates, in list order.
+    xcand: Vec<u32>,
+    /// Their contacts (the overlapping ones), in list order.
+    xpairs: Vec<ContactGeom>,
+    /// Per candidate, its contact and next direction (reused buffers).
+    xfound: Vec<Option<ContactGeom>>,
+    xdir: Vec<Vec3>,
+    /// Per neighbour-list pair, the last direction from i's body to j's (zero: none); valid
+    /// for the list build `warm_build`.
+    warm: Vec<Vec3>,
+    warm_build: Option<u64>,
     walls: Vec<WallContact>,
+    /// Geometry of the wall contacts of exact bodies.
+    xwalls: Vec<ContactGeom>,
     candidates: Vec<Option<Candidates>>,
     candidates_build: Option<u64>,
     /// Contacts of each interaction as global contact indices (only with several).
@@ -204,6 +232,12 @@ pub struct Forces {
 }
 
 impl Forces {
+    /// The contacts of exact bodies found by the last evaluation: pairs (in list order),
+    /// then wall contacts (by wall, then sphere).
+    pub fn exact_contacts(&self) -> (&[ContactGeom], &[ContactGeom]) {
+        (&self.xpairs, &self.xwalls)
+    }
+
     /// Evaluates the contact forces of `world` into `sums`, carrying the state of the
     /// contacts in `sets`; with `commit`, `sets` becomes this evaluation's contacts.
     pub fn evaluate(
@@ -215,8 +249,10 @@ impl Forces {
     ) -> Outcome {
         let nk = world.laws.len();
         self.find_pairs(world);
+        self.find_exact_pairs(world);
         self.find_walls(world);
-        let npairs = self.touch.len();
+        let nsph = self.touch.len();
+        let npairs = nsph + self.xpairs.len();
         let total = npairs + self.walls.len();
         self.rec.resize(total, ForceRec::default());
         if self.next.len() != nk {
@@ -226,7 +262,7 @@ impl Forces {
         if nk > 1 {
             self.items.resize(nk, Vec::new());
             self.items.iter_mut().for_each(Vec::clear);
-            for g in 0..npairs {
+            for g in 0..nsph {
                 let (i, j) = world.nlist.pairs[self.touch[g] as usize];
                 let props = pair_props(
                     i as usize,
@@ -239,6 +275,9 @@ impl Forces {
                 if let Some(pr) = props {
                     self.items[pr.interaction as usize].push(g as u32);
                 }
+            }
+            for (x, c) in self.xpairs.iter().enumerate() {
+                self.items[c.interaction as usize].push((nsph + x) as u32);
             }
             for (w, wc) in self.walls.iter().enumerate() {
                 self.items[wc.props.interaction as usize].push((npairs + w) as u32);
@@ -268,7 +307,9 @@ impl Forces {
         let sink = Mutex::new(sums);
         let Forces {
             touch,
+            xpairs,
             walls,
+            xwalls,
             items,
             rec,
             next,
@@ -285,7 +326,9 @@ impl Forces {
             .collect();
         let found = Found {
             touch,
+            xpairs,
             walls,
+            xwalls,
             items: if nk > 1 { items } else { &[] },
         };
         let prev: &[ContactSet] = sets;
@@ -367,6 +410,10 @@ impl Forces {
         let pairs = &world.nlist.pairs;
         let nb = pairs.len().div_ceil(PAIR_BLOCK);
         self.blocks.resize(nb, Vec::new());
+        if let Some(ex) = &world.exact {
+            self.find_pairs_mixed(world, ex);
+            return;
+        }
         let (sph, pbox) = (world.spheres, world.pbox);
         let (b, table, nmat) = (&world.bodies, world.table, world.nmat);
         let periodic = pbox.periodic.iter().any(|&p| p);
@@ -405,6 +452,86 @@ impl Forces {
         }
     }
 
+    /// The overlap pass of a scene with exact bodies: a pair of spheres goes to `touch`, a
+    /// pair with an exact body whose bounding spheres overlap to `xcand`.
+    fn find_pairs_mixed(&mut self, world: &World, ex: &Exact) {
+        let pairs = &world.nlist.pairs;
+        let nb = self.blocks.len();
+        self.xblocks.resize(nb, Vec::new());
+        let (sph, pbox) = (world.spheres, world.pbox);
+        let (b, table, nmat) = (&world.bodies, world.table, world.nmat);
+        self.blocks
+            .par_iter_mut()
+            .zip(self.xblocks.par_iter_mut())
+            .enumerate()
+            .for_each(|(blk, (out, xout))| {
+                let lo = blk * PAIR_BLOCK;
+                let hi = (lo + PAIR_BLOCK).min(pairs.len());
+                out.clear();
+                xout.clear();
+                for (q, &(i, j)) in pairs[lo..hi].iter().enumerate() {
+                    let (i, j) = (i as usize, j as usize);
+                    if pair_touch(i, j, sph, pbox).is_none()
+                        || pair_props(i, j, sph, b, table, nmat).is_none()
+                    {
+                        continue;
+                    }
+                    if ex.is_exact(sph, i) || ex.is_exact(sph, j) {
+                        xout.push((lo + q) as u32);
+                    } else {
+                        out.push((lo + q) as u32);
+                    }
+                }
+            });
+        self.touch.clear();
+        for blk in &self.blocks {
+            self.touch.extend_from_slice(blk);
+        }
+        self.xcand.clear();
+        for blk in &self.xblocks {
+            self.xcand.extend_from_slice(blk);
+        }
+    }
+
+    /// The exact narrow phase of the candidates in `xcand` (see [`crate::exact`]), in list
+    /// order, warm-started from the last evaluation's directions.
+    fn find_exact_pairs(&mut self, world: &World) {
+        self.xpairs.clear();
+        let Some(ex) = &world.exact else {
+            self.xcand.clear();
+            return;
+        };
+        let pairs = &world.nlist.pairs;
+        if self.warm_build != Some(world.nlist.builds) || self.warm.len() != pairs.len() {
+            self.warm.clear();
+            self.warm.resize(pairs.len(), Vec3::ZERO);
+            self.warm_build = Some(world.nlist.builds);
+        }
+        let (sph, pbox) = (world.spheres, world.pbox);
+        let (b, table, nmat) = (&world.bodies, world.table, world.nmat);
+        let warm = &self.warm;
+        self.xfound.resize(self.xcand.len(), None);
+        self.xdir.resize(self.xcand.len(), Vec3::ZERO);
+        self.xcand
+            .par_iter()
+            .zip(self.xfound.par_iter_mut().zip(self.xdir.par_iter_mut()))
+            .with_min_len(64)
+            .for_each(|(&q, (geom, dir))| {
+                let (i, j) = pairs[q as usize];
+                let (i, j) = (i as usize, j as usize);
+                (*geom, *dir) = match pair_props(i, j, sph, b, table, nmat) {
+                    Some(props) => {
+                        crate::exact::pair(i, j, sph, b, ex, pbox, props, warm[q as usize])
+                    }
+                    None => (None, Vec3::ZERO),
+                };
+            });
+        for ((&q, geom), u) in self.xcand.iter().zip(&self.xfound).zip(&self.xdir) {
+            self.warm[q as usize] = *u;
+            self.xpairs.extend(geom);
+        }
+    }
+
     /// Sphere–wall contacts in order of wall, sphere, sub-contact.
     fn find_walls(&mut self, world: &World) {
         let (sph, b, pbox) = (world.spheres, &world.bodies, world.pbox);
@@ -415,6 +542,9 @@ impl Forces {
             self.build_candidates(world);
         }
         self.walls.clear();
+        self.xwalls.clear();
+        let ex = world.exact.as_ref();
+        let is_exact = |s: usize| ex.is_some_and(|e| e.is_exact(sph, s));
         for (w, wall) in world.walls.iter().enumerate() {
             if !wall.active {
                 continue;
@@ -427,9 +557,19 @@ impl Forces {
                         let s = s as usize;
                         if let Some(hit) = wall.contact(sph.pos[s], sph.radius[s]) {
                             if let Some(props) = props_of(s) {
+                                let mut exact = NOT_EXACT;
+                                if let (true, Some(e)) = (is_exact(s), ex) {
+                                    let Some(g) = crate::exact::wall(w, wall, s, sph, b, e, props)
+                                    else {
+                                        continue;
+                                    };
+                                    exact = self.xwalls.len() as u32;
+                                    self.xwalls.push(g);
+                                }
                                 self.walls.push(WallContact {
                                     s: s as u32,
                                     w: w as u32,
+                                    exact,
                                     x: sph.pos[s],
                                     hit,
                                     props,
@@ -439,7 +579,7 @@ impl Forces {
                     }
                 }
                 _ => {
-                    let found: Vec<WallContact> = (0..sph.len())
+                    let found: Vec<(WallContact, Option<ContactGeom>)> = (0..sph.len())
                         .into_par_iter()
                         .with_min_len(512)
                         .map_init(
@@ -449,20 +589,44 @@ impl Forces {
                                 let Some(props) = props_of(s) else {
                                     return Vec::new();
                                 };
+                                let exact = match (is_exact(s), ex) {
+                                    (true, Some(e)) if !hits.is_empty() => {
+                                        match crate::exact::wall(w, wall, s, sph, b, e, props) {
+                                            Some(g) => Some(g),
+                                            None => return Vec::new(),
+                                        }
+                                    }
+                                    _ => None,
+                                };
+                                let hits = if exact.is_some() {
+                                    &hits[..1]
+                                } else {
+                                    &hits[..]
+                                };
                                 hits.iter()
-                                    .map(|&hit| WallContact {
-                                        s: s as u32,
-                                        w: w as u32,
-                                        x,
-                                        hit,
-                                        props,
+                                    .map(|&hit| {
+                                        let wc = WallContact {
+                                            s: s as u32,
+                                            w: w as u32,
+                                            exact: NOT_EXACT,
+                                            x,
+                                            hit,
+                                            props,
+                                        };
+                                        (wc, exact)
                                     })
                                     .collect::<Vec<_>>()
                             },
                         )
                         .flat_map_iter(|v| v)
                         .collect();
-                    self.walls.extend(found);
+                    for (mut wc, g) in found {
+                        if let Some(g) = g {
+                            wc.exact = self.xwalls.len() as u32;
+                            self.xwalls.push(g);
+                        }
+                        self.walls.push(wc);
+                    }
                 }
             }
         }
@@ -525,7 +689,8 @@ unsafe fn chunk(
     let ns = law.state_columns();
     let base = c * CHUNK;
     let len = CHUNK.min(n - base);
-    let npairs = found.touch.len();
+    let nsph = found.touch.len();
+    let npairs = nsph + found.xpairs.len();
     let items = (!found.items.is_empty()).then(|| found.items[k].as_slice());
     let (sph, b) = (world.spheres, &world.bodies);
     let pairs = &world.nlist.pairs;
@@ -545,8 +710,8 @@ unsafe fn chunk(
     let gi = |o: usize| items.map_or(base + o, |it| it[base + o] as usize);
     // Pairs come before walls in every interaction's order.
     let np = match items {
-        None => npairs.saturating_sub(base).min(len),
-        Some(it) => it[base..base + len].partition_point(|&g| (g as usize) < npairs),
+        None => nsph.saturating_sub(base).min(len),
+        Some(it) => it[base..base + len].partition_point(|&g| (g as usize) < nsph),
     };
     // SAFETY (all column accesses below): column < 16 and o < len ≤ CHUNK, inside the scratch.
     let at = |cl: usize, o: usize| unsafe { inp.add(cl * STRIDE + o) };
@@ -639,39 +804,31 @@ unsafe fn chunk(
         }
         col(col::DT).fill(world.dt);
     }
+    // Exact-surface pairs (precomputed), then walls.
     for o in np..len {
         let t = base + o;
         let g = gi(o);
-        let wc = &found.walls[g - npairs];
-        let w = wc.w as usize;
-        let geom: ContactGeom = wall_geom(
-            w,
-            &world.walls[w],
-            wc.s as usize,
-            wc.x,
-            &wc.hit,
-            sph,
-            b,
-            wc.props,
-        );
-        let vals: [f64; CONTACT_INPUT_COLUMNS] = [
-            geom.overlap,
-            geom.overlap_rate,
-            geom.normal.x,
-            geom.normal.y,
-            geom.normal.z,
-            geom.tangential_velocity.x,
-            geom.tangential_velocity.y,
-            geom.tangential_velocity.z,
-            geom.relative_angular_velocity.x,
-            geom.relative_angular_velocity.y,
-            geom.relative_angular_velocity.z,
-            geom.reduced_radius,
-            geom.reduced_mass,
-            geom.young_eff,
-            geom.shear_eff,
-            world.dt,
-        ];
+        let geom: ContactGeom = if g < npairs {
+            found.xpairs[g - nsph]
+        } else {
+            let wc = &found.walls[g - npairs];
+            let w = wc.w as usize;
+            if wc.exact != NOT_EXACT {
+                found.xwalls[wc.exact as usize]
+            } else {
+                wall_geom(
+                    w,
+                    &world.walls[w],
+                    wc.s as usize,
+                    wc.x,
+                    &wc.hit,
+                    sph,
+                    b,
+                    wc.props,
+                )
+            }
+        };
+        let vals = geom.law_inputs(world.dt);
         for (cl, v) in vals.iter().enumerate() {
             unsafe { *at(cl, o) = *v };
         }
@@ -682,7 +839,11 @@ unsafe fn chunk(
             *keys.ptr().add(t) = geom.key;
             let r = &mut *rec.ptr().add(g);
             r.i = sph.owner[geom.a as usize];
-            r.j = geom.b | WALL_J;
+            r.j = if geom.wall {
+                geom.b | WALL_J
+            } else {
+                sph.owner[geom.b as usize]
+            };
         }
         max_ratio = max_ratio.max(geom.ratio);
     }

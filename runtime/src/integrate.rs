@@ -106,19 +106,39 @@ pub fn kick_keep(
 #[inline]
 pub fn free_rotation(q: Quat, inertia: Vec3, l: Vec3, dt: f64) -> Quat {
     let mut q = q;
-    let mut lb = q.rotate_inv(l);
-    let axes = [
-        Vec3::new(1.0, 0.0, 0.0),
-        Vec3::new(0.0, 1.0, 0.0),
-        Vec3::new(0.0, 0.0, 1.0),
-    ];
+    let mut lb = q.rotate_inv(l).to_array();
+    let inertia = inertia.to_array();
     for (k, tau) in [(0, 0.5), (1, 0.5), (2, 1.0), (1, 0.5), (0, 0.5)] {
-        let phi = lb.get(k) / inertia.get(k) * tau * dt;
-        let r = Quat::from_axis_angle(axes[k], phi);
-        q = q.compose(r);
-        lb = r.rotate_inv(lb);
+        let phi = lb[k] / inertia[k] * tau * dt;
+        // cos and sin of φ/2 (no sin/cos for the small angle of a step), then the rotation
+        // about body axis k: q ← q ∘ r, and Lb turned by −φ about the same axis.
+        let (c, s) = half_angle(phi);
+        let mut r = [0.0; 3];
+        r[k] = s;
+        q = q.compose(Quat::new(c, r[0], r[1], r[2]));
+        let (cp, sp) = (c * c - s * s, 2.0 * s * c);
+        let (i, j) = ((k + 1) % 3, (k + 2) % 3);
+        let (li, lj) = (lb[i], lb[j]);
+        lb[i] = cp * li + sp * lj;
+        lb[j] = -sp * li + cp * lj;
     }
-    q.normalized()
+    q.renormalized()
+}
+
+/// (cos φ/2, sin φ/2): Taylor series for |φ| < 0.02 (terms beyond (φ/2)⁹/9! are below 10⁻²¹),
+/// else `sin_cos`.
+#[inline]
+fn half_angle(phi: f64) -> (f64, f64) {
+    let x = 0.5 * phi;
+    let x2 = x * x;
+    if x2 >= 1e-4 {
+        let (s, c) = x.sin_cos();
+        return (c, s);
+    }
+    let c = 1.0 + x2 * (-1.0 / 2.0 + x2 * (1.0 / 24.0 + x2 * (-1.0 / 720.0 + x2 / 40320.0)));
+    let s =
+        x * (1.0 + x2 * (-1.0 / 6.0 + x2 * (1.0 / 120.0 + x2 * (-1.0 / 5040.0 + x2 / 362880.0))));
+    (c, s)
 }
 
 /// The half kick of [`kick`] followed by the [`drift`], in one pass over the particles, bit

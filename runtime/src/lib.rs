@@ -8,6 +8,7 @@ pub mod checkpoint;
 pub mod contact;
 pub mod engine;
 pub mod error;
+pub mod exact;
 pub mod forces;
 pub mod geometry;
 pub mod grid;

@@ -8,6 +8,7 @@
 //! principal frame of its shape (found with nalgebra's symmetric eigen-decomposition).
 
 use crate::error::RuntimeError;
+use crate::geometry::superquadric::Superquadric;
 use crate::math::{Quat, Vec3};
 use crate::scene::{Shape, ShapeKind};
 
@@ -301,6 +302,10 @@ pub struct ShapeInfo {
     /// Whether the inertia is isotropic (a sphere or a symmetric clump): rotation then needs no
     /// Euler-equation coupling.
     pub isotropic: bool,
+    /// The exact surface of an ellipsoid or superquadric, in the body frame (which is then the
+    /// shape frame: its axes are principal). Such a particle has one collision sphere, its
+    /// bounding sphere, which only the broad phase sees; contacts use this surface.
+    pub exact: Option<Superquadric>,
 }
 
 /// Grid resolution of the numerical union integration (cells along the longest side).
@@ -309,6 +314,21 @@ pub const UNION_GRID: usize = 160;
 impl ShapeInfo {
     /// Prepares `shape`, or explains why the engine cannot run it.
     pub fn new(shape: &Shape) -> Result<ShapeInfo, RuntimeError> {
+        let exact = match &shape.kind {
+            ShapeKind::Ellipsoid { semi_axes } => {
+                Some(Superquadric::ellipsoid(Vec3::from_array(*semi_axes)))
+            }
+            ShapeKind::Superquadric {
+                semi_axes,
+                blockiness,
+            } => Some(Superquadric::new(Vec3::from_array(*semi_axes), *blockiness)),
+            _ => None,
+        };
+        if let Some(sq) = exact {
+            let sq =
+                sq.map_err(|e| RuntimeError::InvalidScene(format!("shape `{}`: {e}", shape.name)))?;
+            return Ok(ShapeInfo::superquadric(&shape.name, sq));
+        }
         let spheres: Vec<(Vec3, f64)> = match &shape.kind {
             ShapeKind::Sphere { radius } => vec![(Vec3::ZERO, *radius)],
             ShapeKind::Clump { spheres } => spheres
@@ -317,13 +337,15 @@ impl ShapeInfo {
                 .collect(),
             other => {
                 let kind = match other {
-                    ShapeKind::Ellipsoid { .. } => "ellipsoid",
-                    ShapeKind::Superquadric { .. } => "superquadric",
-                    ShapeKind::Polyhedron { .. } => "polyhedron",
-                    _ => "clump_of",
+                    ShapeKind::Polyhedron { .. } => {
+                        "polyhedron (its geometry and mass properties exist, its contact \
+                         detection does not yet; use clump_of(shape, spheres = N) to run it \
+                         as a multi-sphere stand-in)"
+                    }
+                    _ => "clump_of (the compiler expands it before the engine sees it)",
                 };
                 return Err(RuntimeError::Unsupported(format!(
-                    "shape `{}`: shape kind {kind} is not supported by the engine yet",
+                    "shape `{}`: shape kind {kind} is not supported by the engine",
                     shape.name
                 )));
             }
@@ -371,7 +393,27 @@ impl ShapeInfo {
             spheres: body_spheres,
             bounding_radius,
             isotropic,
+            exact: None,
         })
+    }
+
+    /// An ellipsoid or superquadric: closed-form mass properties, the body frame its own axes
+    /// (principal by symmetry), one collision sphere (the bounding sphere) for the broad phase.
+    pub fn superquadric(name: &str, sq: Superquadric) -> ShapeInfo {
+        let inertia = sq.inertia_diagonal();
+        let bounding_radius = sq.bounding_radius();
+        let isotropic = (inertia.max_elem() - inertia.min_elem()) <= 1e-12 * inertia.max_elem();
+        ShapeInfo {
+            name: name.to_string(),
+            volume: sq.volume(),
+            com: Vec3::ZERO,
+            principal_inertia: inertia,
+            body_to_shape: Quat::IDENTITY,
+            spheres: vec![(Vec3::ZERO, bounding_radius)],
+            bounding_radius,
+            isotropic,
+            exact: Some(sq),
+        }
     }
 
     /// A shape no particle group uses: kept so that shape indices stay valid, never
@@ -386,11 +428,16 @@ impl ShapeInfo {
             spheres: Vec::new(),
             bounding_radius: 0.0,
             isotropic: true,
+            exact: None,
         }
     }
 
-    /// Smallest collision-sphere radius.
+    /// Smallest collision-sphere radius; for an exact surface its smallest semi-axis (the
+    /// collision sphere is only its bounding sphere).
     pub fn min_radius(&self) -> f64 {
+        if let Some(sq) = &self.exact {
+            return sq.semi_axes.min_elem();
+        }
         self.spheres
             .iter()
             .map(|s| s.1)

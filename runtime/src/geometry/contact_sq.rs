@@ -51,11 +51,65 @@ pub struct Placed<'a> {
 
 impl Placed<'_> {
     /// World support point along `d`.
+    #[inline]
     pub fn support(&self, d: Vec3) -> Vec3 {
-        self.position
-            + self
-                .orientation
-                .rotate(self.shape.support(self.orientation.rotate_inv(d)))
+        let db = self.orientation.rotate_inv(d);
+        let local = if self.shape.is_ellipsoid() {
+            // Closed form A²d/|Ad|, without the general map's powers.
+            let e = db.mul_elem(self.shape.semi_axes);
+            let h = e.norm();
+            if !(h > 0.0) {
+                Vec3::ZERO
+            } else {
+                e.mul_elem(self.shape.semi_axes) / h
+            }
+        } else {
+            self.shape.support(db)
+        };
+        self.position + self.orientation.rotate(local)
+    }
+
+    /// The radius-of-curvature tensor at the support point `p` along the unit `d`, as the
+    /// quadratic form on the tangent vectors (t1, t2): (t1ᵀRt1, t1ᵀRt2, t2ᵀRt2). For an
+    /// ellipsoid it is the Hessian of h(d) = |Ad|, (A² − p pᵀ)/h in the body frame; for a
+    /// superquadric it comes from the principal curvatures at `p`, each at least `k_min`.
+    #[inline]
+    pub fn tangent_radius(
+        &self,
+        d: Vec3,
+        p: Vec3,
+        t1: Vec3,
+        t2: Vec3,
+        k_min: f64,
+    ) -> (f64, f64, f64) {
+        if self.shape.is_ellipsoid() {
+            let ax = self.shape.semi_axes;
+            let db = self.orientation.rotate_inv(d);
+            let e = db.mul_elem(ax);
+            let h = e.norm();
+            let pb = e.mul_elem(ax) / h;
+            let a1 = self.orientation.rotate_inv(t1);
+            let a2 = self.orientation.rotate_inv(t2);
+            let (e1, e2) = (a1.mul_elem(ax), a2.mul_elem(ax));
+            let (p1, p2) = (pb.dot(a1), pb.dot(a2));
+            return (
+                (e1.dot(e1) - p1 * p1) / h,
+                (e1.dot(e2) - p1 * p2) / h,
+                (e2.dot(e2) - p2 * p2) / h,
+            );
+        }
+        let r = self.radius_tensor(p, k_min);
+        let q = |x: Vec3, y: Vec3| {
+            let (xa, ya) = (x.to_array(), y.to_array());
+            let mut s = 0.0;
+            for i in 0..3 {
+                for j in 0..3 {
+                    s += xa[i] * r[i][j] * ya[j];
+                }
+            }
+            s
+        };
+        (q(t1, t1), q(t1, t2), q(t2, t2))
     }
 
     /// World radius-of-curvature tensor at the world surface point `p`.
@@ -81,6 +135,14 @@ impl Placed<'_> {
     /// Local radii of curvature (Gaussian, 1/√(κ1κ2)) at the world surface point `p`.
     pub fn gaussian_radius(&self, p: Vec3) -> f64 {
         let local = self.orientation.rotate_inv(p - self.position);
+        if self.shape.is_ellipsoid() {
+            // K = 1/(a²b²c² (x²/a⁴ + y²/b⁴ + z²/c⁴)²) on the ellipsoid, so 1/√K in closed form.
+            let ax = self.shape.semi_axes;
+            let q = local.x * local.x / ax.x.powi(4)
+                + local.y * local.y / ax.y.powi(4)
+                + local.z * local.z / ax.z.powi(4);
+            return ax.x * ax.y * ax.z * q;
+        }
         self.shape.principal_curvatures(local).gaussian_radius()
     }
 }
@@ -154,8 +216,8 @@ pub fn ellipsoid_plane_distance(
     n.dot(position - point) - h
 }
 
-/// gap(u) and the witness points.
-fn gap(a: &Placed, b: &Placed, u: Vec3) -> (f64, Vec3, Vec3) {
+/// gap(u) and the witness points: u·(s_B(−u) − s_A(u)), positive when u separates.
+pub fn gap(a: &Placed, b: &Placed, u: Vec3) -> (f64, Vec3, Vec3) {
     let wa = a.support(u);
     let wb = b.support(-u);
     (u.dot(wb - wa), wa, wb)
@@ -165,6 +227,12 @@ fn gap(a: &Placed, b: &Placed, u: Vec3) -> (f64, Vec3, Vec3) {
 /// Newton's method on the sphere of directions from several starts.
 pub fn pair_contact(a: &Placed, b: &Placed) -> ContactGeometry {
     let scale = a.shape.bounding_radius() + b.shape.bounding_radius();
+    pair_contact_scaled(a, b, scale)
+}
+
+/// [`pair_contact`] with the sum of the bounding radii given (a superquadric's takes a
+/// search to compute; the engine keeps it per shape).
+pub fn pair_contact_scaled(a: &Placed, b: &Placed, scale: f64) -> ContactGeometry {
     let mut starts = Vec::with_capacity(7);
     let d = b.position - a.position;
     if d.norm() > 0.0 {
@@ -197,9 +265,24 @@ pub fn pair_contact(a: &Placed, b: &Placed) -> ContactGeometry {
 
 /// Newton ascent of gap(u) from `u0`; `scale` is the sum of the bounding radii.
 pub fn newton(a: &Placed, b: &Placed, u0: Vec3, scale: f64) -> ContactGeometry {
+    let u = u0 / u0.norm();
+    let (g, wa, wb) = gap(a, b, u);
+    newton_from(a, b, (u, g, wa, wb), scale, 1e-11)
+}
+
+/// Newton ascent from the unit `u` whose gap and witness points are known (`start` =
+/// (u, gap, witness a, witness b)), stopping when the tangent gradient is below
+/// `tol × scale`. [`newton`] asks for 1e-11; a time step needs far less: the gap's error is
+/// about |∇|²/(2H) with H ≳ scale, so `tol` = 1e-8 leaves an error of 1e-16 of the size.
+pub fn newton_from(
+    a: &Placed,
+    b: &Placed,
+    start: (Vec3, f64, Vec3, Vec3),
+    scale: f64,
+    tol: f64,
+) -> ContactGeometry {
     let k_min = 1e-6 / scale;
-    let mut u = u0 / u0.norm();
-    let (mut g, mut wa, mut wb) = gap(a, b, u);
+    let (mut u, mut g, mut wa, mut wb) = start;
     let mut iterations = 0;
     let mut converged = false;
     let tangent_gradient = |u: Vec3, wa: Vec3, wb: Vec3| {
@@ -210,41 +293,42 @@ pub fn newton(a: &Placed, b: &Placed, u0: Vec3, scale: f64) -> ContactGeometry {
     for _ in 0..200 {
         iterations += 1;
         let (t1, t2, g1, g2) = tangent_gradient(u, wa, wb);
-        let gnorm = g1.hypot(g2);
+        let gnorm = (g1 * g1 + g2 * g2).sqrt();
         // The gap is flat at its maximum: rounding of the gap (1e-16 of the positions) allows
         // |∇| down to about 1e-8 of the size from values alone; the Newton step, computed from
         // the gradient itself, gets below 1e-11.
-        if gnorm <= 1e-11 * scale {
+        if gnorm <= tol * scale {
             converged = true;
             break;
         }
-        let ra = a.radius_tensor(wa, k_min);
-        let rb = b.radius_tensor(wb, k_min);
-        let q = |x: Vec3, y: Vec3| {
-            let (xa, ya) = (x.to_array(), y.to_array());
-            let mut s = 0.0;
-            for i in 0..3 {
-                for j in 0..3 {
-                    s += xa[i] * (ra[i][j] + rb[i][j]) * ya[j];
-                }
-            }
-            s
-        };
+        let (a11, a12, a22) = a.tangent_radius(u, wa, t1, t2, k_min);
+        let (b11, b12, b22) = b.tangent_radius(-u, wb, t1, t2, k_min);
         // −Hess gap on the tangent plane; where it is not positive definite (far from the
         // maximum of a deep overlap) its eigenvalues are replaced by their magnitudes, floored
         // at 1e-3 of the size (a modified Newton step).
-        let (h11, h12, h22) = (q(t1, t1) + g, q(t1, t2), q(t2, t2) + g);
-        let ((l1, l2), (c, s)) = sym2_eigen(h11, h12, h22);
+        let (h11, h12, h22) = (a11 + b11 + g, a12 + b12, a22 + b22 + g);
         let floor = 1e-3 * scale;
-        let (l1, l2) = (l1.abs().max(floor), l2.abs().max(floor));
-        // Components of the gradient along the eigenvectors (c, s) and (−s, c).
-        let (p1, p2) = (c * g1 + s * g2, -s * g1 + c * g2);
-        let (z1, z2) = (p1 / l1, p2 / l2);
-        let (mut w1, mut w2) = (c * z1 - s * z2, s * z1 + c * z2);
+        let mean = 0.5 * (h11 + h22);
+        let half = 0.5 * (h11 - h22);
+        let lmin = mean - (half * half + h12 * h12).sqrt();
+        let (mut w1, mut w2, gain) = if lmin >= floor {
+            // Positive definite (the usual case near the maximum): the Newton step H⁻¹∇
+            // directly, without the eigenvectors.
+            let det = h11 * h22 - h12 * h12;
+            let (w1, w2) = ((h22 * g1 - h12 * g2) / det, (h11 * g2 - h12 * g1) / det);
+            (w1, w2, 0.5 * (g1 * w1 + g2 * w2))
+        } else {
+            let ((l1, l2), (c, s)) = sym2_eigen(h11, h12, h22);
+            let (l1, l2) = (l1.abs().max(floor), l2.abs().max(floor));
+            // Components of the gradient along the eigenvectors (c, s) and (−s, c).
+            let (p1, p2) = (c * g1 + s * g2, -s * g1 + c * g2);
+            let (z1, z2) = (p1 / l1, p2 / l2);
+            (c * z1 - s * z2, s * z1 + c * z2, 0.5 * (p1 * z1 + p2 * z2))
+        };
         // Predicted gain ½ gᵀH⁻¹g below rounding of the gap: converged in u and in the
         // distance even where the witness points are ill-conditioned (parallel flat faces of
         // blocky shapes, whose support point moves far for a tiny change of u).
-        if 0.5 * (p1 * z1 + p2 * z2) <= 1e-14 * scale {
+        if gain <= 1e-14 * scale {
             converged = true;
             break;
         }
@@ -256,7 +340,7 @@ pub fn newton(a: &Placed, b: &Placed, u0: Vec3, scale: f64) -> ContactGeometry {
             // Accept an ascent, or (within rounding of the gap) a smaller gradient.
             let flat = gn >= g - 1e-15 * scale && {
                 let (_, _, n1, n2) = tangent_gradient(un, na, nb);
-                n1.hypot(n2) < gnorm
+                (n1 * n1 + n2 * n2).sqrt() < gnorm
             };
             if gn > g || flat {
                 (u, g, wa, wb) = (un, gn, na, nb);

@@ -1,0 +1,293 @@
+//! Narrow phase of particles with an exact surface (ellipsoids and superquadrics, issue 5),
+//! against each other, against spheres (of sphere particles or of clumps) and against plane
+//! and cylinder walls.
+//!
+//! Such a particle has one collision sphere, its bounding sphere, so the broad phase (cell
+//! grid, Verlet skin, the candidate lists of plane walls) works unchanged: the bounding
+//! sphere is centred at the centre of mass and does not change as the particle turns. A
+//! candidate pair in which either body is exact comes here instead of the sphere kernel.
+//!
+//! **Pairs** use the separating-axis maximisation of [`crate::geometry::contact_sq`]
+//! (Newton's method on the sphere of directions, on the closed-form support maps and
+//! curvatures), warm-started from the last step's normal of the same neighbour-list pair:
+//! bodies move little in a step, so one or two Newton iterations suffice, and a pair whose
+//! last separating direction still separates it is rejected with two support-map
+//! evaluations (any direction with a positive gap proves separation). A sphere in a mixed
+//! pair is an ellipsoid with equal semi-axes, so every pair of kinds (sphere, clump,
+//! ellipsoid, superquadric) has its kernel.
+//!
+//! **Walls.** A plane is exact in closed form (the body's support point against the normal).
+//! A cylinder is met through its tangent plane at the particle's radial direction: exact for
+//! a body of revolution about that direction, otherwise wrong by about L²/(2R) for a body of
+//! size L in a drum of radius R (a 5 mm grain in a 0.1 m drum: 0.1 mm, below typical overlaps
+//! only when L ≪ R; `dem plan` says so). Mesh walls are not supported for exact shapes.
+//!
+//! **The Hertz radius.** A Hertz-type law takes the reduced radius 1/(1/R_a + 1/R_b) of the
+//! Gaussian radii of curvature √(r₁ r₂) at the witness points (Podlozhnyuk, Pirker & Kloss
+//! 2017, Comp. Part. Mech. 4, §2.4). A flat face of a blocky superquadric has an unbounded
+//! radius, which would make the contact arbitrarily stiff; each radius is therefore capped
+//! at the body's bounding radius (an engineering limit, as LIGGGHTS-superquadric also limits
+//! the curvature it uses).
+
+use crate::contact::{Bodies, ContactGeom, PairProps};
+use crate::geometry::contact_sq::{self, Placed};
+use crate::geometry::superquadric::Superquadric;
+use crate::grid::PeriodicBox;
+use crate::math::{Quat, Vec3};
+use crate::particles::Spheres;
+use crate::walls::{WallGeom, WallState};
+
+/// Bit set in the history key of a pair contact involving an exact body: such keys sort after
+/// the sphere pairs' (`i << 32 | j`, i < 2³⁰) and before the walls'.
+pub const EXACT_KEY_BIT: u64 = 1 << 62;
+
+/// Tangent-gradient tolerance of the warm-started Newton ascent, relative to the size (see
+/// [`contact_sq::newton_from`]: the gap is then exact to about 1e-16 of the size).
+const NEWTON_TOL: f64 = 1e-8;
+
+/// The exact surface of a shape, with the figures the contact needs kept per shape.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Surface {
+    /// The surface in the body frame.
+    pub sq: Superquadric,
+    /// Bounding radius, m (a search for a superquadric, so computed once).
+    pub bounding_radius: f64,
+    /// Smallest semi-axis, m.
+    pub size: f64,
+}
+
+impl Surface {
+    /// The surface of `sq`.
+    pub fn new(sq: Superquadric) -> Surface {
+        Surface {
+            sq,
+            bounding_radius: sq.bounding_radius(),
+            size: sq.semi_axes.min_elem(),
+        }
+    }
+}
+
+/// The exact surfaces of a scene, as the force evaluation sees them.
+#[derive(Debug, Clone, Copy)]
+pub struct Exact<'a> {
+    /// Per shape index, the exact surface in the body frame (`None` for spheres and clumps).
+    pub surface: &'a [Option<Surface>],
+    /// Shape index per particle.
+    pub shape: &'a [u32],
+    /// Orientation per particle (body → space).
+    pub quat: &'a [Quat],
+}
+
+/// One body of a contact: its surface, centre and orientation in space.
+#[derive(Debug, Clone, Copy)]
+struct Body {
+    sq: Superquadric,
+    center: Vec3,
+    orientation: Quat,
+    /// Largest radius of curvature used for the Hertz radius, m.
+    cap: f64,
+    /// Size the overlap ratio is taken against (smallest semi-axis or radius), m.
+    size: f64,
+}
+
+impl Exact<'_> {
+    /// The exact surface of sphere `s`'s particle, if it has one.
+    #[inline]
+    pub fn surface_of(&self, sph: &Spheres, s: usize) -> Option<&Surface> {
+        let p = sph.owner[s] as usize;
+        self.surface
+            .get(*self.shape.get(p)? as usize)
+            .and_then(Option::as_ref)
+    }
+
+    /// Whether sphere `s` stands for an exact surface.
+    #[inline]
+    pub fn is_exact(&self, sph: &Spheres, s: usize) -> bool {
+        self.surface_of(sph, s).is_some()
+    }
+
+    /// Sphere `s` as a body centred at `center`.
+    fn body(&self, sph: &Spheres, s: usize, center: Vec3) -> Body {
+        match self.surface_of(sph, s) {
+            Some(sf) => Body {
+                sq: sf.sq,
+                center,
+                orientation: self.quat[sph.owner[s] as usize],
+                cap: sf.bounding_radius,
+                size: sf.size,
+            },
+            None => {
+                let r = sph.radius[s];
+                Body {
+                    sq: Superquadric {
+                        semi_axes: Vec3::new(r, r, r),
+                        n1: 2.0,
+                        n2: 2.0,
+                    },
+                    center,
+                    orientation: Quat::IDENTITY,
+                    cap: r,
+                    size: r,
+                }
+            }
+        }
+    }
+}
+
+impl Body {
+    fn placed(&self) -> Placed<'_> {
+        Placed {
+            shape: &self.sq,
+            position: self.center,
+            orientation: self.orientation,
+        }
+    }
+}
+
+/// The contact of the candidate pair of spheres `i` < `j` (at least one exact), warm-started
+/// from the direction `warm` (from i's body towards j's; zero for none). Returns the contact,
+/// if the bodies overlap, and the direction to start from next step.
+#[allow(clippy::too_many_arguments)]
+pub fn pair(
+    i: usize,
+    j: usize,
+    sph: &Spheres,
+    b: &Bodies,
+    ex: &Exact,
+    pbox: &PeriodicBox,
+    props: PairProps,
+    warm: Vec3,
+) -> (Option<ContactGeom>, Vec3) {
+    let d = pbox.min_image(sph.pos[i] - sph.pos[j]);
+    let ca = sph.pos[i];
+    let cb = ca - d;
+    let ba = ex.body(sph, i, ca);
+    let bb = ex.body(sph, j, cb);
+    let (pa, pb) = (ba.placed(), bb.placed());
+    let centre_line = if d.norm2() > 0.0 {
+        -d / d.norm()
+    } else {
+        Vec3::new(0.0, 0.0, 1.0)
+    };
+    let warm_ok = warm.norm2() > 0.5;
+    let u0 = if warm_ok { warm } else { centre_line };
+    let (g0, wa, wb) = contact_sq::gap(&pa, &pb, u0);
+    if g0 > 0.0 {
+        return (None, u0);
+    }
+    let scale = ba.cap + bb.cap;
+    let c = if warm_ok {
+        contact_sq::newton_from(&pa, &pb, (u0, g0, wa, wb), scale, NEWTON_TOL)
+    } else {
+        contact_sq::pair_contact_scaled(&pa, &pb, scale)
+    };
+    if !(c.distance < 0.0) {
+        return (None, c.normal);
+    }
+    let n = -c.normal;
+    let overlap = -c.distance;
+    let (pi, pj) = (sph.owner[i] as usize, sph.owner[j] as usize);
+    let lever_a = c.point - (ca - sph.offset[i]);
+    let lever_b = c.point - (cb - sph.offset[j]);
+    let (vel, omega) = (b.vel, b.omega);
+    let v_rel = vel[pi] + omega[pi].cross(lever_a) - vel[pj] - omega[pj].cross(lever_b);
+    let vn = v_rel.dot(n);
+    let ra = c.radius_a.min(ba.cap);
+    let rb = c.radius_b.min(bb.cap);
+    let (mi, mj) = (b.mass[pi], b.mass[pj]);
+    let geom = ContactGeom {
+        key: EXACT_KEY_BIT | (i as u64) << 32 | j as u64,
+        a: i as u32,
+        b: j as u32,
+        wall: false,
+        interaction: props.interaction,
+        overlap,
+        overlap_rate: -vn,
+        normal: n,
+        tangential_velocity: v_rel - n * vn,
+        relative_angular_velocity: omega[pi] - omega[pj],
+        reduced_radius: ra * rb / (ra + rb),
+        reduced_mass: mi * mj / (mi + mj),
+        young_eff: props.young_eff,
+        shear_eff: props.shear_eff,
+        lever_a,
+        lever_b,
+        ratio: overlap / ba.size.min(bb.size),
+    };
+    (Some(geom), c.normal)
+}
+
+/// The plane a wall presents to an exact body centred at `x`: a point on it and the unit
+/// normal into the particle side; `None` where the body is beyond a finite cylinder's end
+/// (no contact is computed there) or on its axis.
+fn wall_plane(geom: &WallGeom, x: Vec3) -> Option<(Vec3, Vec3)> {
+    match *geom {
+        WallGeom::Plane { point, normal } => Some((point, normal)),
+        WallGeom::Cylinder {
+            center,
+            axis,
+            radius,
+            half_length,
+            inside,
+        } => {
+            let w = x - center;
+            let h = w.dot(axis);
+            if half_length.is_some_and(|hl| h.abs() > hl) {
+                return None;
+            }
+            let radial = w - axis * h;
+            let rho = radial.norm();
+            if rho < 1e-300 {
+                return None;
+            }
+            let rhat = radial / rho;
+            let point = center + axis * h + rhat * radius;
+            Some((point, if inside { -rhat } else { rhat }))
+        }
+        WallGeom::Mesh { .. } => None,
+    }
+}
+
+/// The contact of the exact body of sphere `s` with wall `w`, if they overlap.
+pub fn wall(
+    w: usize,
+    wall: &WallState,
+    s: usize,
+    sph: &Spheres,
+    b: &Bodies,
+    ex: &Exact,
+    props: PairProps,
+) -> Option<ContactGeom> {
+    let x = sph.pos[s];
+    let (point, normal) = wall_plane(&wall.geom, x)?;
+    let body = ex.body(sph, s, x);
+    let c = contact_sq::plane_contact(&body.placed(), point, normal);
+    if !(c.distance < 0.0) {
+        return None;
+    }
+    let overlap = -c.distance;
+    let pi = sph.owner[s] as usize;
+    let lever_a = c.point - (x - sph.offset[s]);
+    let (vel, omega) = (b.vel, b.omega);
+    let v_rel = vel[pi] + omega[pi].cross(lever_a) - wall.velocity_at(c.point);
+    let vn = v_rel.dot(normal);
+    Some(ContactGeom {
+        key: crate::contact::wall_key(w, s as u32, 0),
+        a: s as u32,
+        b: w as u32,
+        wall: true,
+        interaction: props.interaction,
+        overlap,
+        overlap_rate: -vn,
+        normal,
+        tangential_velocity: v_rel - normal * vn,
+        relative_angular_velocity: omega[pi] - wall.angular_velocity(),
+        reduced_radius: c.radius_b.min(body.cap),
+        reduced_mass: b.mass[pi],
+        young_eff: props.young_eff,
+        shear_eff: props.shear_eff,
+        lever_a,
+        lever_b: Vec3::ZERO,
+        ratio: overlap / body.size,
+    })
+}

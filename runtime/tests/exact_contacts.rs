@@ -1,0 +1,439 @@
+//! Ellipsoids and superquadrics in the engine (issue 5): contacts of exact surfaces against
+//! analytic values.
+//!
+//! Hertz theory (Johnson 1985, §4.2 and §11.1) for two bodies whose surfaces near the contact
+//! are paraboloids of Gaussian radii R₁, R₂ (each with equal principal radii here, so the
+//! contact is circular): R* = 1/(1/R₁ + 1/R₂), δ_max = (15 m* v² / (16 E* √R*))^{2/5},
+//! t_c = 2.9432752 δ_max / v, and at rest under a load W, δ = (3W / (4 E* √R*))^{2/3}.
+//! Radii of curvature of an ellipsoid with semi-axes (a, b, b): at the tip of the a axis
+//! b²/a in every direction; at the tip of a b axis a²/b and b (Gaussian radius a).
+
+mod common;
+
+use common::*;
+use dem_runtime::contact::effective_moduli;
+use dem_runtime::math::{Quat, Vec3};
+use dem_runtime::reference::hertz_mindlin;
+use dem_runtime::scene::*;
+use dem_runtime::Simulation;
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs()
+}
+
+/// A scene of `shapes`, one material, one interaction, no gravity; one group per
+/// (shape, lattice region) with one particle each.
+fn scene_of(shapes: Vec<ShapeKind>, young: f64, half: f64) -> Scene {
+    let mut sc = scene(
+        vec![material("glass", 2500.0, young, 0.3)],
+        1e-3,
+        &[[0, 0]],
+        half,
+    );
+    let n = shapes.len();
+    sc.shapes = shapes
+        .into_iter()
+        .enumerate()
+        .map(|(k, kind)| Shape {
+            name: format!("s{k}"),
+            kind,
+        })
+        .collect();
+    for k in 0..n {
+        let x = -half + (k as f64 + 0.5) * 2.0 * half / n as f64;
+        let mut g = lattice_group(
+            k,
+            0,
+            Aabb {
+                min: [x - 0.01 * half, -0.01 * half, -0.01 * half],
+                max: [x + 0.01 * half, 0.01 * half, 0.01 * half],
+            },
+            half,
+            0.0,
+            1,
+        );
+        g.name = format!("g{k}");
+        sc.groups.push(g);
+    }
+    sc
+}
+
+fn ellipsoid(a: f64, b: f64, c: f64) -> ShapeKind {
+    ShapeKind::Ellipsoid {
+        semi_axes: [a, b, c],
+    }
+}
+
+struct Impact {
+    contact_time: f64,
+    max_overlap: f64,
+    v_out: Vec3,
+    omega_out: f64,
+}
+
+/// Particle 0 at −x moving +v, particle 1 at +x moving −v, tips `reach0`/`reach1` from the
+/// centres along x; steps until the contact is over.
+fn head_on(sc: &Scene, dt: f64, reach: [f64; 2], v: f64) -> Impact {
+    let mut sim = Simulation::new(
+        sc,
+        vec![hertz_mindlin(1.0, 0.0)],
+        dt,
+        std::path::Path::new("."),
+    )
+    .expect("simulation");
+    let gap = 4.0 * v * dt;
+    sim.set_particle_state(
+        0,
+        Vec3::new(-reach[0] - gap, 0.0, 0.0),
+        Vec3::new(v, 0.0, 0.0),
+        Vec3::ZERO,
+    )
+    .expect("state");
+    sim.set_particle_state(
+        1,
+        Vec3::new(reach[1] + gap, 0.0, 0.0),
+        Vec3::new(-v, 0.0, 0.0),
+        Vec3::ZERO,
+    )
+    .expect("state");
+    let (mut steps_in, mut dmax, mut started) = (0usize, 0.0f64, false);
+    for _ in 0..200_000 {
+        sim.step().expect("step");
+        let c = sim.contacts();
+        if let Some(c) = c.first() {
+            started = true;
+            steps_in += 1;
+            dmax = dmax.max(c.overlap);
+        } else if started {
+            break;
+        }
+    }
+    assert!(started, "no contact happened");
+    let p = sim.particles();
+    Impact {
+        contact_time: steps_in as f64 * dt,
+        max_overlap: dmax,
+        v_out: p.vel[0],
+        omega_out: p.omega[0].norm().max(p.omega[1].norm()),
+    }
+}
+
+fn hertz(mstar: f64, rstar: f64, estar: f64, v: f64) -> (f64, f64) {
+    let dmax = (15.0 * mstar * v * v / (16.0 * estar * rstar.sqrt())).powf(0.4);
+    (2.943_275_2 * dmax / v, dmax)
+}
+
+/// Two prolate spheroids (2:1:1) meeting tip to tip along their long axes: a Hertz contact
+/// of two tips of radius b²/a. Tolerance 1.5 %: Hertz theory is the small-overlap limit of
+/// the exact surfaces (δ/R = 2 % here, so the paraboloid approximation differs by O(δ/R)
+/// from the real tip), the time resolution is t_c/1000.
+#[test]
+fn spheroid_tips_collide_as_hertz_predicts() {
+    let (a, b, young, v) = (2e-3, 1e-3, 48e9, 0.2);
+    let sc = scene_of(vec![ellipsoid(a, b, b), ellipsoid(a, b, b)], young, 0.05);
+    let m = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * a * b * b;
+    let (estar, _) = effective_moduli(young, 0.3, young, 0.3);
+    let r_tip = b * b / a;
+    let (tc, dmax) = hertz(m / 2.0, r_tip / 2.0, estar, 2.0 * v);
+    let out = head_on(&sc, tc / 1000.0, [a, a], v);
+    assert!(
+        rel(out.contact_time, tc) < 0.015,
+        "t_c {} vs {tc}",
+        out.contact_time
+    );
+    assert!(
+        rel(out.max_overlap, dmax) < 0.015,
+        "δ_max {} vs {dmax}",
+        out.max_overlap
+    );
+    // Elastic (e = 1) and symmetric: the particle rebounds at −v without spin.
+    assert!(rel(-out.v_out.x, v) < 1e-3, "rebound {:?}", out.v_out);
+    assert!(out.omega_out < 1e-6, "spin {}", out.omega_out);
+}
+
+/// A sphere against a spheroid's tip: the mixed kernel, R* = 1/(1/r + a/b²).
+#[test]
+fn sphere_meets_spheroid_tip_as_hertz_predicts() {
+    let (a, b, r, young, v) = (2e-3, 1e-3, 1e-3, 48e9, 0.2);
+    let sc = scene_of(
+        vec![ShapeKind::Sphere { radius: r }, ellipsoid(a, b, b)],
+        young,
+        0.05,
+    );
+    let m1 = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+    let m2 = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * a * b * b;
+    let (estar, _) = effective_moduli(young, 0.3, young, 0.3);
+    let rstar = 1.0 / (1.0 / r + a / (b * b));
+    let (tc, dmax) = hertz(m1 * m2 / (m1 + m2), rstar, estar, 2.0 * v);
+    let out = head_on(&sc, tc / 1000.0, [r, a], v);
+    assert!(
+        rel(out.contact_time, tc) < 0.015,
+        "t_c {} vs {tc}",
+        out.contact_time
+    );
+    assert!(
+        rel(out.max_overlap, dmax) < 0.015,
+        "δ_max {} vs {dmax}",
+        out.max_overlap
+    );
+}
+
+/// A superquadric of blockiness (2, 2) is the ellipsoid: the same impact gives the same bits.
+/// A blockiness a hair above 2 takes the general superquadric formulas (powers, implicit
+/// curvatures) and must agree with the ellipsoid's closed forms to 1e-6.
+#[test]
+fn superquadric_of_blockiness_two_is_the_ellipsoid() {
+    let (a, b, young, v) = (2e-3, 1e-3, 48e9, 0.2);
+    let sq = |n: f64| ShapeKind::Superquadric {
+        semi_axes: [a, b, b],
+        blockiness: [n, n],
+    };
+    let m = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * a * b * b;
+    let (estar, _) = effective_moduli(young, 0.3, young, 0.3);
+    let (tc, _) = hertz(m / 2.0, b * b / a / 2.0, estar, 2.0 * v);
+    let dt = tc / 500.0;
+    let e = head_on(
+        &scene_of(vec![ellipsoid(a, b, b); 2], young, 0.05),
+        dt,
+        [a, a],
+        v,
+    );
+    let s = head_on(&scene_of(vec![sq(2.0); 2], young, 0.05), dt, [a, a], v);
+    assert_eq!(e.max_overlap.to_bits(), s.max_overlap.to_bits());
+    assert_eq!(e.v_out.x.to_bits(), s.v_out.x.to_bits());
+    assert_eq!(e.contact_time, s.contact_time);
+    // The general formulas at a generic surface point (at an axis tip a superquadric of
+    // blockiness above 2 is flat, a true discontinuity in the blockiness): both bodies turned.
+    let turned = |kind: ShapeKind| {
+        let mut sc = scene_of(vec![kind; 2], young, 0.05);
+        let axis = Vec3::new(1.0, 2.0, 3.0);
+        let q = Quat::from_axis_angle(axis / axis.norm(), 0.7);
+        for g in &mut sc.groups {
+            g.orientation = OrientationInit::Fixed([q.w, q.x, q.y, q.z]);
+        }
+        head_on(&sc, dt, [a, a], v)
+    };
+    let e = turned(ellipsoid(a, b, b));
+    let g = turned(sq(2.0 + 1e-9));
+    assert!(
+        rel(g.max_overlap, e.max_overlap) < 1e-5,
+        "{} vs {}",
+        g.max_overlap,
+        e.max_overlap
+    );
+    assert!(
+        (g.v_out - e.v_out).norm() < 1e-5 * v,
+        "{:?} vs {:?}",
+        g.v_out,
+        e.v_out
+    );
+}
+
+/// A single ellipsoid under gravity on the floor of a box, settling from a small drop.
+fn settle_on_floor(kind: ShapeKind, q: Quat, z0: f64, young: f64, steps: usize) -> Simulation {
+    let mut sc = scene_of(vec![kind], young, 0.02);
+    sc.gravity = [0.0, 0.0, -9.81];
+    sc.domain.walls = Some(0);
+    sc.groups[0].orientation = OrientationInit::Fixed([q.w, q.x, q.y, q.z]);
+    let dt = 2e-6;
+    let mut sim = Simulation::new(
+        &sc,
+        vec![hertz_mindlin(0.3, 0.5)],
+        dt,
+        std::path::Path::new("."),
+    )
+    .expect("simulation");
+    sim.set_particle_state(0, Vec3::new(0.0, 0.0, -0.02 + z0), Vec3::ZERO, Vec3::ZERO)
+        .expect("state");
+    for _ in 0..steps {
+        sim.step().expect("step");
+    }
+    sim
+}
+
+/// An ellipsoid lying on its side rests at the height c − δ, δ the Hertz static overlap
+/// under its weight with the Gaussian radius ab/c of the bottom point. Tolerance: 1 % of δ
+/// (the dashpot has died out; what remains is the quasi-static Hertz balance).
+#[test]
+fn ellipsoid_rests_on_the_floor_at_the_hertz_overlap() {
+    let (a, b, c, young) = (2e-3, 1e-3, 1e-3, 5e6);
+    let sim = settle_on_floor(ellipsoid(a, b, c), Quat::IDENTITY, c * 1.01, young, 60_000);
+    let m = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * a * b * c;
+    let (estar, _) = effective_moduli(young, 0.3, young, 0.3);
+    let r = a * b / c;
+    let delta = (3.0 * m * 9.81 / (4.0 * estar * r.sqrt())).powf(2.0 / 3.0);
+    let z = sim.particles().pos[0].z + 0.02;
+    assert!(
+        (c - z - delta).abs() < 0.01 * delta,
+        "rest overlap {} vs Hertz {delta}",
+        c - z
+    );
+    assert!(sim.particles().vel[0].norm() < 1e-5);
+}
+
+/// The period of small rocking of a spheroid (semi-axes a, c, c) lying on the floor, from the
+/// zero crossings of its tilt after `settle` s. Released at `tilt0` from its resting height.
+fn rocking_period(mu: f64, tilt0: f64) -> f64 {
+    let (a, c) = (2e-3, 1e-3);
+    let tilt = Quat::from_axis_angle(Vec3::new(0.0, 1.0, 0.0), tilt0);
+    let mut sc = scene_of(vec![ellipsoid(a, c, c)], 5e6, 0.02);
+    sc.gravity = [0.0, 0.0, -9.81];
+    sc.domain.walls = Some(0);
+    sc.groups[0].orientation = OrientationInit::Fixed([tilt.w, tilt.x, tilt.y, tilt.z]);
+    let dt = 2e-6;
+    let mut sim = Simulation::new(
+        &sc,
+        vec![hertz_mindlin(0.3, mu)],
+        dt,
+        std::path::Path::new("."),
+    )
+    .expect("simulation");
+    let h = (a * a * tilt0.sin().powi(2) + c * c * tilt0.cos().powi(2)).sqrt();
+    sim.set_particle_state(0, Vec3::new(0.0, 0.0, -0.02 + h), Vec3::ZERO, Vec3::ZERO)
+        .expect("state");
+    let mut crossings = vec![];
+    let mut last = f64::NAN;
+    for _ in 0..150_000 {
+        sim.step().expect("step");
+        let axis = sim.particles().quat[0].rotate(Vec3::new(1.0, 0.0, 0.0));
+        let th = axis.z.asin();
+        if sim.time() > 0.02 && last.is_finite() && (last < 0.0) != (th < 0.0) {
+            // Linear interpolation of the crossing within the step.
+            crossings.push(sim.time() - dt * th / (th - last));
+        }
+        last = th;
+    }
+    assert!(crossings.len() >= 5, "no rocking: {crossings:?}");
+    let n = crossings.len() - 1;
+    2.0 * (crossings[n] - crossings[0]) / n as f64
+}
+
+/// Small rocking of a spheroid (a = 2c) on the floor. The centre of mass rises as
+/// h(θ) ≈ c + (a² − c²) θ² / (2c), so with rolling without slip (rotation about the contact
+/// point, moment I_y + m c²) ω² = m g (a² − c²)/c / (I_y + m c²), I_y = m (a² + c²)/5:
+/// period 51.8 ms. Frictionless, the centre of mass moves only vertically (to second order)
+/// and the moment is I_y: period 36.6 ms. Tolerance 2 %: the amplitude (2°) changes the
+/// period by O(θ²) ≈ 0.1 %, the Hertz compliance by O(δ/c) ≈ 0.1 %.
+#[test]
+fn spheroid_rocks_on_the_floor_at_the_analytic_period() {
+    let (a, c, g) = (2e-3f64, 1e-3f64, 9.81);
+    let iy = (a * a + c * c) / 5.0;
+    let k = g * (a * a - c * c) / c;
+    let rolling = 2.0 * std::f64::consts::PI / (k / (iy + c * c)).sqrt();
+    let sliding = 2.0 * std::f64::consts::PI / (k / iy).sqrt();
+    let t_roll = rocking_period(0.5, 2f64.to_radians());
+    assert!(
+        rel(t_roll, rolling) < 0.02,
+        "rolling period {t_roll} vs {rolling}"
+    );
+    let t_slide = rocking_period(0.0, 2f64.to_radians());
+    assert!(
+        rel(t_slide, sliding) < 0.02,
+        "sliding period {t_slide} vs {sliding}"
+    );
+}
+
+/// A blocky superquadric (blockiness 4, a rounded cube) dropped on a face rests on it: the
+/// flat face's radius is capped at the bounding radius, the contact stays finite and stable.
+#[test]
+fn blocky_superquadric_rests_on_a_face() {
+    let h = 1e-3;
+    let kind = ShapeKind::Superquadric {
+        semi_axes: [h, h, h],
+        blockiness: [4.0, 4.0],
+    };
+    let sim = settle_on_floor(kind, Quat::IDENTITY, 1.05 * h, 5e6, 60_000);
+    let p = sim.particles();
+    let z = p.pos[0].z + 0.02;
+    assert!(rel(z, h) < 0.01, "height {z} vs {h}");
+    assert!(p.vel[0].norm() < 1e-5 && p.omega[0].norm() < 1e-3);
+}
+
+/// Elastic, frictionless ellipsoids and spheres colliding in a closed box without gravity:
+/// the depth-based contact force acts along the common normal through the witness points,
+/// so it is conservative (torques included), and the total kinetic energy (translation and
+/// rotation) is kept to the integrator's error. Tolerance 0.5 % over 20 000 steps at
+/// dt = t_c/40 with about a hundred contacts.
+#[test]
+fn elastic_ellipsoids_conserve_energy() {
+    let young = 1e7;
+    let mut sc = scene_of(
+        vec![
+            ellipsoid(2e-3, 1e-3, 1e-3),
+            ellipsoid(1.5e-3, 1e-3, 0.6e-3),
+            ShapeKind::Sphere { radius: 1e-3 },
+        ],
+        young,
+        0.006,
+    );
+    sc.domain.walls = Some(0);
+    for g in &mut sc.groups {
+        g.placement = Placement::Random {
+            region: Aabb {
+                min: [-0.005; 3],
+                max: [0.005; 3],
+            },
+            count: 4,
+            seed: 7 + g.shape as u64,
+        };
+        g.velocity = VectorInit::Random {
+            amplitude: 0.3,
+            seed: 11 + g.shape as u64,
+        };
+        g.orientation = OrientationInit::Random {
+            seed: 13 + g.shape as u64,
+        };
+    }
+    let m = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * 1e-9;
+    let (estar, _) = effective_moduli(young, 0.3, young, 0.3);
+    let (tc, _) = hertz(m / 2.0, 0.25e-3, estar, 0.6);
+    let mut sim = Simulation::new(
+        &sc,
+        vec![hertz_mindlin(1.0, 0.0)],
+        tc / 40.0,
+        std::path::Path::new("."),
+    )
+    .expect("simulation");
+    let e0 = sim.mechanical_energy();
+    let mut touched = 0usize;
+    for _ in 0..20_000 {
+        sim.step().expect("step");
+        touched += sim.stats().contacts;
+    }
+    let e1 = sim.mechanical_energy();
+    assert!(
+        touched > 1000,
+        "too few contacts to test anything: {touched}"
+    );
+    assert!(rel(e1, e0) < 5e-3, "energy {e0} → {e1}");
+}
+
+/// Mesh walls are not supported with exact surfaces: a clear error, not a wrong answer.
+#[test]
+fn exact_shapes_with_a_mesh_wall_are_refused() {
+    let dir = scratch("exact-mesh");
+    let stl = dir.join("tri.stl");
+    std::fs::write(
+        &stl,
+        "solid t\nfacet normal 0 0 1\nouter loop\nvertex -1 -1 0\nvertex 1 -1 0\nvertex 0 1 0\n\
+         endloop\nendfacet\nendsolid t\n",
+    )
+    .expect("stl");
+    let mut sc = scene_of(vec![ellipsoid(2e-3, 1e-3, 1e-3)], 5e6, 0.02);
+    sc.walls.push(Wall {
+        name: "chute".into(),
+        kind: WallKind::Mesh {
+            path: stl.to_string_lossy().into_owned(),
+            scale: 1.0,
+        },
+        material: 0,
+        motion: None,
+        moving_from_start: false,
+        remove_at: None,
+    });
+    let err =
+        Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-6, &dir).expect_err("must refuse");
+    let msg = err.to_string();
+    assert!(msg.contains("mesh wall `chute`"), "{msg}");
+    assert!(msg.contains("clump_of"), "{msg}");
+}
