@@ -181,7 +181,9 @@ pub fn pair(
     } else {
         contact_sq::pair_contact_scaled(&pa, &pb, scale)
     };
-    if !(c.distance < 0.0) {
+    // A NaN distance goes on as a contact: its force is then non-finite and the monitor
+    // stops the run with the cause, instead of the pair silently passing through.
+    if c.distance >= 0.0 {
         return (None, c.normal);
     }
     let n = -c.normal;
@@ -262,7 +264,7 @@ pub fn wall(
     let (point, normal) = wall_plane(&wall.geom, x)?;
     let body = ex.body(sph, s, x);
     let c = contact_sq::plane_contact(&body.placed(), point, normal);
-    if !(c.distance < 0.0) {
+    if c.distance >= 0.0 {
         return None;
     }
     let overlap = -c.distance;

@@ -58,10 +58,10 @@ impl Placed<'_> {
             // Closed form A²d/|Ad|, without the general map's powers.
             let e = db.mul_elem(self.shape.semi_axes);
             let h = e.norm();
-            if !(h > 0.0) {
-                Vec3::ZERO
-            } else {
+            if h > 0.0 {
                 e.mul_elem(self.shape.semi_axes) / h
+            } else {
+                Vec3::ZERO
             }
         } else {
             self.shape.support(db)
