@@ -126,3 +126,59 @@ fn a_broken_case_is_not_planned() {
     let out = dem().arg("plan").arg(&f).output().expect("runs");
     assert_eq!(out.status.code(), Some(1));
 }
+
+/// An ellipsoid case: the plan names the exact-surface kernels; a superquadric beyond the
+/// tested range (aspect 6, blockiness 10) draws W0308 on the shape's name, and a drum too
+/// tight for the tangent-plane cylinder contact W0309 on the wall's.
+#[test]
+fn exact_shapes_get_their_kernels_and_range_warnings() {
+    let src = case("2 us")
+        .replace(
+            "shape bead = sphere { radius = 1 mm }",
+            "shape bead = ellipsoid { semi_axes = (2, 1, 1) mm }",
+        )
+        .replace("spacing = 2.2 mm, count = 200", "spacing = 4.5 mm, count = 20");
+    let (code, v, _) = plan_json(&src, "ell", &[]);
+    assert_eq!(code, Some(0), "{v}");
+    let k = v["shape_pairs"][0]["kernel"].as_str().expect("kernel");
+    assert!(k.starts_with("ellipsoid–ellipsoid: separating-axis Newton"), "{k}");
+    assert!(v["shape_pairs"][1]["kernel"]
+        .as_str()
+        .expect("kernel")
+        .starts_with("ellipsoid–plane: exact"));
+
+    let src = case("2 us")
+        .replace(
+            "shape bead = sphere { radius = 1 mm }",
+            "shape bead = superquadric { semi_axes = (3, 0.5, 0.5) mm, blockiness = (10, 10) }",
+        )
+        .replace("spacing = 2.2 mm, count = 200", "spacing = 6.5 mm, count = 8")
+        .replace(
+            "particles beads",
+            "wall drum = cylinder { center = (10, 10, 10) mm, axis = (0, 0, 1), radius = 9 mm, inside = true, material = glass }\nparticles beads",
+        );
+    let (_, v, _) = plan_json(&src, "sq", &[]);
+    let find = |code: &str| -> serde_json::Value {
+        v["warnings"]
+            .as_array()
+            .expect("array")
+            .iter()
+            .find(|w| w["code"] == code)
+            .cloned()
+            .unwrap_or_else(|| panic!("no {code} in {v}"))
+    };
+    let span_text = |w: &serde_json::Value| {
+        let s = w["span"]["start"].as_u64().expect("start") as usize;
+        let e = w["span"]["end"].as_u64().expect("end") as usize;
+        src[s..e].to_string()
+    };
+    let w = find("W0308");
+    assert_eq!(span_text(&w), "bead");
+    let m = w["message"].as_str().expect("message");
+    assert!(m.contains("aspect ratio 6.00, blockiness 10.000"), "{m}");
+    let w = find("W0309");
+    assert_eq!(span_text(&w), "drum");
+    let m = w["message"].as_str().expect("message");
+    // L²/(2R) = (3 mm)² / 18 mm = 0.5 mm, 100 % of the 0.5 mm semi-axis.
+    assert!(m.contains("5.000e-4 m (100.0 % of the smallest semi-axis)"), "{m}");
+}

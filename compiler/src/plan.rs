@@ -29,6 +29,17 @@ pub const OVERLAP_WARN: f64 = 0.05;
 /// a contact through both stiffens the clump (Kruggel-Emden et al. 2008).
 pub const CLUMP_OVERLAP_WARN: f64 = 0.5;
 
+/// Largest aspect ratio (longest over shortest semi-axis) of an ellipsoid or superquadric
+/// for which the contact is tested (runtime `geometry::contact_sq`); W0308 beyond.
+pub const EXACT_ASPECT_LIMIT: f64 = 5.0;
+
+/// Largest blockiness for which the superquadric contact is tested; W0308 beyond.
+pub const EXACT_BLOCKINESS_LIMIT: f64 = 8.0;
+
+/// W0309 when the tangent-plane cylinder contact may err by more than this fraction of the
+/// smallest semi-axis (the error is L²/(2R)).
+pub const CYLINDER_FLAT_WARN: f64 = 0.01;
+
 /// One simplification the compiler made, and why.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Reduction {
@@ -338,24 +349,53 @@ fn kind_name(k: &ShapeKind) -> &'static str {
     }
 }
 
-fn pair_kernel(a: &str, b: &str) -> String {
+/// The narrow-phase kernel of a pair of shape kinds (what `dem run` executes).
+pub fn pair_kernel(a: &str, b: &str) -> String {
     let sphere_like = |k: &str| matches!(k, "sphere" | "clump" | "clump_of");
+    let exact = |k: &str| matches!(k, "ellipsoid" | "superquadric");
     match (a, b) {
         ("sphere", "sphere") => "sphere–sphere, analytic".into(),
         (x, y) if sphere_like(x) && sphere_like(y) => {
             "through the member spheres: sphere–sphere, analytic".into()
         }
+        (x, y) if (exact(x) || sphere_like(x)) && (exact(y) || sphere_like(y)) => {
+            let how = if x == "ellipsoid" && (y == "ellipsoid" || sphere_like(y))
+                || y == "ellipsoid" && sphere_like(x)
+            {
+                "closed-form ellipsoid support maps and curvatures"
+            } else {
+                "closed-form superquadric support maps, implicit-surface curvatures"
+            };
+            let spheres = if sphere_like(x) || sphere_like(y) {
+                " (a sphere as an ellipsoid of equal semi-axes; a clump through its spheres)"
+            } else {
+                ""
+            };
+            format!(
+                "{x}–{y}: separating-axis Newton ascent on the support functions, warm-started \
+                 from the last step's normal, bounding-sphere broad phase; {how}; Hertz radius \
+                 from the Gaussian curvatures (capped at the bounding radius){spheres}"
+            )
+        }
         (x, y) => format!("none in this build: {x}–{y} contact detection is not implemented"),
     }
 }
 
-fn wall_kernel(shape: &str, wall: &str) -> String {
+/// The narrow-phase kernel of a shape kind against a wall kind.
+pub fn wall_kernel(shape: &str, wall: &str) -> String {
     match (shape, wall) {
         ("sphere" | "clump" | "clump_of", "plane" | "box") => "sphere–plane, analytic".into(),
         ("sphere" | "clump" | "clump_of", "cylinder") => "sphere–cylinder, analytic".into(),
         ("sphere" | "clump" | "clump_of", "mesh") => {
             "sphere–triangle (face, edge, vertex), one contact per touching surface".into()
         }
+        ("ellipsoid" | "superquadric", "plane" | "box") => {
+            format!("{shape}–plane: exact, the support point against the normal (closed form)")
+        }
+        ("ellipsoid" | "superquadric", "cylinder") => format!(
+            "{shape}–cylinder: through the tangent plane at the particle's radial direction \
+             (error about L²/(2R) for a particle of size L in a cylinder of radius R)"
+        ),
         (s, w) => format!("none in this build: {s}–{w} contact detection is not implemented"),
     }
 }
@@ -587,7 +627,66 @@ pub fn static_warnings(file: &File, scene: &Scene, plan: &StaticPlan) -> Vec<Dia
             );
         }
     }
+    let used = |name: &str| {
+        scene
+            .groups
+            .iter()
+            .any(|g| scene.shapes.get(g.shape).is_some_and(|s| s.name == name))
+    };
     for sh in &scene.shapes {
+        let axes = match &sh.kind {
+            ShapeKind::Ellipsoid { semi_axes } => Some((*semi_axes, [2.0, 2.0])),
+            ShapeKind::Superquadric {
+                semi_axes,
+                blockiness,
+            } => Some((*semi_axes, *blockiness)),
+            _ => None,
+        };
+        if let (Some((ax, n)), true) = (axes, used(&sh.name)) {
+            let span = decl_span(file, "shape", &sh.name).unwrap_or(dts);
+            let lo = ax.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = ax.iter().copied().fold(0.0, f64::max);
+            let aspect = hi / lo;
+            let block = n[0].max(n[1]);
+            if aspect > EXACT_ASPECT_LIMIT || block > EXACT_BLOCKINESS_LIMIT {
+                out.push(
+                    Diagnostic::warning(
+                        "W0308",
+                        format!(
+                            "shape {} (aspect ratio {:.2}, blockiness {:.3}) is beyond the range in which the superquadric contact is tested (aspect ≤ {EXACT_ASPECT_LIMIT}, blockiness ≤ {EXACT_BLOCKINESS_LIMIT})",
+                            sh.name, aspect, block
+                        ),
+                        span,
+                        "outside the tested range",
+                    )
+                    .with_help("near-flat faces and thin needles make the normal ill-conditioned; check overlaps and energy, or use clump_of(shape, spheres = N)"),
+                );
+            }
+            for w in &scene.walls {
+                if let dem_runtime::scene::WallKind::Cylinder { radius, .. } = w.kind {
+                    let err = hi * hi / (2.0 * radius);
+                    if err > CYLINDER_FLAT_WARN * lo {
+                        let wspan = decl_span(file, "wall", &w.name).unwrap_or(dts);
+                        out.push(
+                            Diagnostic::warning(
+                                "W0309",
+                                format!(
+                                    "shape {} meets cylinder {} through its tangent plane: the contact depth may be off by up to {:.3e} m ({:.1} % of the smallest semi-axis)",
+                                    sh.name,
+                                    w.name,
+                                    err,
+                                    100.0 * err / lo
+                                ),
+                                wspan,
+                                "cylinder too tight for the tangent-plane contact",
+                            )
+                            .with_label(span, "this shape")
+                            .with_help("the error is L²/(2R); a larger cylinder or smaller particles keep it below the overlaps"),
+                        );
+                    }
+                }
+            }
+        }
         if let ShapeKind::Clump { spheres } = &sh.kind {
             let mut worst = f64::INFINITY;
             for (i, a) in spheres.iter().enumerate() {
@@ -599,11 +698,7 @@ pub fn static_warnings(file: &File, scene: &Scene, plan: &StaticPlan) -> Vec<Dia
                     worst = worst.min(d / (a.radius + b.radius));
                 }
             }
-            let used = scene
-                .groups
-                .iter()
-                .any(|g| scene.shapes.get(g.shape).is_some_and(|s| s.name == sh.name));
-            if used && worst < CLUMP_OVERLAP_WARN {
+            if used(&sh.name) && worst < CLUMP_OVERLAP_WARN {
                 let span = decl_span(file, "shape", &sh.name).unwrap_or(dts);
                 out.push(
                     Diagnostic::warning(
