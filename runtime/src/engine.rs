@@ -188,6 +188,9 @@ pub struct RunSummary {
     pub max_overlap_ratio: f64,
     /// Highest centre of mass at the end, m.
     pub max_height_final_m: f64,
+    /// Solid fraction of the bed's core at the end ([`Simulation::packing_fraction`]); null
+    /// when the bed is too thin or narrow to have a core.
+    pub packing_fraction: Option<f64>,
     /// Neighbour-list builds during the run.
     pub neighbor_rebuilds: u64,
     /// Files written (frames, series, records, checkpoints).
@@ -1199,6 +1202,38 @@ impl Simulation {
         self.nlist.invalidate();
     }
 
+    /// Solid fraction of the bed's core, the usual measure of a packing away from its walls
+    /// and free surface: the volume of the particles whose centres lie in the core, over the
+    /// core's volume (unbiased when the core is many particles across). The core is the
+    /// domain's footprint less one largest particle diameter D at each side, from D above the
+    /// floor (the domain's lowest z) to D below the bed's top, taken as twice the mean centre
+    /// height above the floor (exact for a uniform bed). `None` when the core is empty.
+    pub fn packing_fraction(&self) -> Option<f64> {
+        let p = &self.particles;
+        if p.is_empty() {
+            return None;
+        }
+        let d = 2.0 * self.max_bounding_radius;
+        let (lo, hi) = (self.pbox.min, self.pbox.max);
+        let mean_z = p.pos.iter().map(|x| x.z).sum::<f64>() / p.len() as f64;
+        let top = lo.z + 2.0 * (mean_z - lo.z);
+        let (a, b) = (
+            Vec3::new(lo.x + d, lo.y + d, lo.z + d),
+            Vec3::new(hi.x - d, hi.y - d, top - d),
+        );
+        if a.x >= b.x || a.y >= b.y || a.z >= b.z {
+            return None;
+        }
+        let solid: f64 = (0..p.len())
+            .filter(|&i| {
+                let x = p.pos[i];
+                x.x >= a.x && x.x < b.x && x.y >= a.y && x.y < b.y && x.z >= a.z && x.z < b.z
+            })
+            .map(|i| p.mass[i] / self.densities[p.material[i] as usize])
+            .sum();
+        Some(solid / ((b.x - a.x) * (b.y - a.y) * (b.z - a.z)))
+    }
+
     /// Instantaneous quantities (energies, contacts, heights …).
     pub fn stats(&self) -> Stats {
         let p = &self.particles;
@@ -1516,6 +1551,7 @@ impl Simulation {
             kinetic_energy_final_j: st.kinetic_energy,
             max_overlap_ratio: self.max_ratio_seen,
             max_height_final_m: st.max_height,
+            packing_fraction: self.packing_fraction(),
             neighbor_rebuilds: self.nlist.builds - builds0,
             files_written: files,
             start_step,

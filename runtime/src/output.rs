@@ -5,7 +5,8 @@
 //! Frames hold one VTK_VERTEX point per collision sphere (a clump shows as its spheres), with
 //! the owning particle's id, group, radius, velocity, angular velocity, orientation (unit
 //! quaternion w, x, y, z of the shape frame as written in the case) and rotation tensor
-//! (row-major), and the contact force on the particle. The walls file holds every active wall
+//! (row-major), and the contact force on the particle; an ellipsoid or superquadric is one
+//! point with its semi-axes and blockiness (and its bounding radius as `radius`). The walls file holds every active wall
 //! as polygons: a plane clipped to the domain box, a cylinder as 48 quads, a mesh as its
 //! triangles, with the wall's index and whether it is a box face as cell data. A new walls
 //! file is written only when some wall moved or was removed since the last one; the walls
@@ -429,6 +430,19 @@ pub fn vtu_text(p: &Particles, s: &Spheres, shapes: &[ShapeInfo]) -> String {
     push_array(&mut t, "Float64", "force", 3, n, |t, i| {
         vec3(t, p.force[owner(i)])
     });
+    // With ellipsoids or superquadrics, their semi-axes and blockiness (spheres as (r, r, r)
+    // and (2, 2)): with `rotation`, what a tensor or superquadric glyph needs.
+    if shapes.iter().any(|sh| sh.exact.is_some()) {
+        let exact = |i: usize| shapes[p.shape[owner(i)] as usize].exact;
+        push_array(&mut t, "Float64", "semi_axes", 3, n, |t, i| match exact(i) {
+            Some(sq) => vec3(t, sq.semi_axes),
+            None => vec3(t, Vec3::new(s.radius[i], s.radius[i], s.radius[i])),
+        });
+        push_array(&mut t, "Float64", "blockiness", 2, n, |t, i| {
+            let (n1, n2) = exact(i).map_or((2.0, 2.0), |sq| (sq.n1, sq.n2));
+            let _ = write!(t, "{n1} {n2}");
+        });
+    }
     t.push_str("</PointData>\n<Points>\n");
     push_array(&mut t, "Float64", "position", 3, n, |t, i| {
         vec3(t, s.pos[i])

@@ -481,3 +481,38 @@ fn random_placement_is_seeded_and_errors_when_full() {
     let e = Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-5, Path::new(".")).unwrap_err();
     assert!(e.to_string().contains("without overlap"), "{e}");
 }
+
+/// The packing fraction of a simple cubic lattice of touching spheres is π/6 (0.5236). The
+/// core (one diameter in from the side walls and floor, one below the top at twice the mean
+/// centre height) here spans whole lattice cells, so the count is exact up to rounding.
+#[test]
+fn packing_fraction_of_a_cubic_lattice_is_pi_over_6() {
+    let r = 1.25e-3;
+    let mut sc = scene(vec![material("glass", 2500.0, 5e6, 0.3)], r, &[[0, 0]], 1.0);
+    sc.domain.min = [0.0, 0.0, 0.0];
+    sc.domain.max = [0.025, 0.025, 0.04];
+    sc.groups.push(lattice_group(
+        0,
+        0,
+        Aabb {
+            min: [0.0, 0.0, 0.0],
+            max: [0.025, 0.025, 0.04],
+        },
+        2.0 * r,
+        r,
+        1000,
+    ));
+    let sim = Simulation::new(
+        &sc,
+        vec![hertz_mindlin(0.5, 0.5)],
+        1e-6,
+        std::path::Path::new("."),
+    )
+    .expect("simulation");
+    assert_eq!(sim.particles().len(), 1000);
+    let phi = sim.packing_fraction().expect("a core");
+    assert!(
+        (phi - std::f64::consts::PI / 6.0).abs() < 1e-9,
+        "packing fraction {phi}"
+    );
+}

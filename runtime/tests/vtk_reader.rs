@@ -226,3 +226,63 @@ fn vtk_frames_and_walls_load_in_the_vtk_reader() {
     let (ok, _, _) = check(&py, &[bent]);
     assert!(!ok, "a frame with undecodable arrays was accepted");
 }
+
+/// Ellipsoids and spheres together: one point per ellipsoid, and the semi-axes and
+/// blockiness arrays a glyph needs, read back by the VTK reader.
+#[test]
+fn ellipsoid_frames_carry_semi_axes_and_blockiness() {
+    let py = python_with_vtk();
+    let dir = scratch("vtk-ellipsoids");
+    let mut sc = scene(vec![material("m", 2500.0, 5e6, 0.3)], 1e-3, &[[0, 0]], 0.02);
+    sc.gravity = [0.0, 0.0, -9.81];
+    sc.domain.walls = Some(0);
+    sc.shapes.push(Shape {
+        name: "grain".into(),
+        kind: ShapeKind::Superquadric {
+            semi_axes: [2e-3, 1e-3, 1e-3],
+            blockiness: [4.0, 3.0],
+        },
+    });
+    let region = Aabb {
+        min: [-0.015, -0.015, -0.015],
+        max: [0.015, 0.015, 0.015],
+    };
+    sc.groups.push(lattice_group(0, 0, region, 5e-3, 2.5e-3, 6));
+    let mut grains = lattice_group(1, 0, region, 5e-3, 2.5e-3, 6);
+    grains.name = "grains".into();
+    grains.placement = Placement::Random {
+        region,
+        count: 6,
+        seed: 3,
+    };
+    sc.groups.push(grains);
+    sc.schedule.end_time = 2e-4;
+    sc.schedule.outputs = vec![Output {
+        every: 1e-4,
+        kind: OutputKind::Vtk {
+            path: "vtk/e".into(),
+        },
+    }];
+    let mut sim =
+        Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-5, Path::new(".")).unwrap();
+    sim.run_schedule(
+        &RunOptions {
+            out_dir: dir.clone(),
+            threads: 1,
+            ..Default::default()
+        },
+        &mut |_| {},
+    )
+    .unwrap();
+    let (ok, items, err) = check(&py, &[dir.join("vtk/e.pvd")]);
+    assert!(ok, "the VTK reader rejected the output:\n{err}");
+    assert_eq!(items.len(), 3, "{items:?}");
+    for f in &items {
+        assert_eq!(f["points"], 12);
+        assert_eq!(f["point_arrays"]["semi_axes"], 3, "{f}");
+        assert_eq!(f["point_arrays"]["blockiness"], 2, "{f}");
+    }
+    let text = std::fs::read_to_string(dir.join("vtk/e_000000.vtu")).unwrap();
+    assert!(text.contains("0.002 0.001 0.001"), "semi-axes written");
+    assert!(text.contains("4 3"), "blockiness written");
+}

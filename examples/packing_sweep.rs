@@ -1,0 +1,134 @@
+//! Packing fraction of poured spheroids against aspect ratio (issue 5; Zhou, Yang, Zou & Yu
+//! 2011, Powder Technol. 214, 421, report maxima near 0.6 (oblate) and 1.8 (prolate) with a
+//! minimum at 1, the sphere). Runs `cases/ellipsoid_packing.dem` once per aspect ratio with
+//! `--set aspect=… count=… width=20mm` overrides, to the end of its schedule without writing outputs, and
+//! prints a CSV (aspect, particles, packing fraction of the bed's core, final kinetic energy,
+//! wall time); with `--svg FILE` also draws the chart.
+//!
+//! `cargo run --release --example packing_sweep -- [COUNT] [--svg docs/data/packing_vs_aspect.svg]
+//!  > docs/data/packing_vs_aspect.csv`
+
+use dem_compiler::kernels::{assemble, LawEngine, Specialise};
+use dem_compiler::{check_source, Options};
+use std::path::Path;
+use std::time::Instant;
+
+const ASPECTS: [f64; 9] = [0.4, 0.6, 0.8, 1.0, 1.25, 1.5, 1.8, 2.2, 3.0];
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let count: u64 = match args.first().filter(|a| !a.starts_with("--")) {
+        Some(c) => c.parse()?,
+        None => 1200,
+    };
+    let svg = args
+        .iter()
+        .position(|a| a == "--svg")
+        .and_then(|i| args.get(i + 1))
+        .cloned();
+    let case = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/ellipsoid_packing.dem");
+    let src = std::fs::read(&case)?;
+    println!("aspect,particles,packing_fraction,kinetic_energy_final_j,wall_time_s");
+    let mut points = vec![];
+    for aspect in ASPECTS {
+        let opts = Options {
+            overrides: vec![
+                ("aspect".into(), format!("{aspect}")),
+                ("count".into(), format!("{count}")),
+                ("width".into(), "20 mm".into()),
+            ],
+            base_dir: case.parent().map(Path::to_path_buf),
+        };
+        let checked = check_source(&src, &opts);
+        let mut scene = checked.scene.ok_or("the packing case does not check")?;
+        dem_compiler::plan::reduce(&mut scene);
+        let dt = match scene.schedule.dt {
+            dem_runtime::scene::TimeStep::Fixed(dt) => dt,
+            dem_runtime::scene::TimeStep::Auto => {
+                dem_compiler::timestep::auto_dt(&scene).ok_or("no time step")?
+            }
+        };
+        let laws = assemble(&scene, &checked.laws, LawEngine::Jit, Specialise::PerPair)?.laws;
+        let t = Instant::now();
+        let mut sim = dem_runtime::Simulation::new(&scene, laws, dt, Path::new(""))?;
+        while sim.time() < scene.schedule.end_time {
+            sim.step()?;
+        }
+        let wall = t.elapsed().as_secs_f64();
+        let phi = sim.packing_fraction().unwrap_or(f64::NAN);
+        let st = sim.stats();
+        println!(
+            "{aspect},{},{phi:.4},{:.3e},{wall:.1}",
+            st.particles, st.kinetic_energy
+        );
+        points.push((aspect, phi));
+    }
+    if let Some(path) = svg {
+        std::fs::write(&path, chart(&points, count))?;
+        eprintln!("chart written to {path}");
+    }
+    Ok(())
+}
+
+/// A line chart of packing fraction against aspect ratio (log x axis), as plain SVG.
+fn chart(points: &[(f64, f64)], count: u64) -> String {
+    let (w, h, m) = (560.0, 360.0, 60.0);
+    let (x0, x1) = (0.3f64.ln(), 3.5f64.ln());
+    let (y0, y1) = (0.45, 0.75);
+    let px = |a: f64| m + (a.ln() - x0) / (x1 - x0) * (w - 1.5 * m);
+    let py = |p: f64| h - m - (p - y0) / (y1 - y0) * (h - 1.6 * m);
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n\
+         <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
+         <text x=\"{}\" y=\"24\" text-anchor=\"middle\" font-size=\"14\">Poured spheroids ({count} per bed): packing fraction of the core</text>\n",
+        w / 2.0
+    );
+    s += &format!(
+        "<line x1=\"{m}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"black\"/>\n<line x1=\"{m}\" y1=\"{}\" x2=\"{m}\" y2=\"{}\" stroke=\"black\"/>\n",
+        h - m,
+        w - 0.5 * m,
+        h - m,
+        h - m,
+        0.6 * m
+    );
+    for a in [0.4, 0.6, 1.0, 1.8, 3.0] {
+        s += &format!(
+            "<line x1=\"{0}\" y1=\"{1}\" x2=\"{0}\" y2=\"{2}\" stroke=\"#ccc\"/><text x=\"{0}\" y=\"{3}\" text-anchor=\"middle\">{a}</text>\n",
+            px(a),
+            h - m,
+            0.6 * m,
+            h - m + 16.0
+        );
+    }
+    for k in 0..=6 {
+        let p = y0 + k as f64 * 0.05;
+        s += &format!(
+            "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{p:.2}</text>\n",
+            m - 6.0,
+            py(p) + 4.0
+        );
+    }
+    s += &format!(
+        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">aspect ratio a/b (semi-axes (a, b, b); log scale)</text>\n",
+        w / 2.0,
+        h - 18.0
+    );
+    let line: Vec<String> = points
+        .iter()
+        .filter(|(_, p)| p.is_finite())
+        .map(|&(a, p)| format!("{:.1},{:.1}", px(a), py(p)))
+        .collect();
+    s += &format!(
+        "<polyline fill=\"none\" stroke=\"#1f77b4\" stroke-width=\"2\" points=\"{}\"/>\n",
+        line.join(" ")
+    );
+    for &(a, p) in points.iter().filter(|(_, p)| p.is_finite()) {
+        s += &format!(
+            "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"4\" fill=\"#1f77b4\"><title>{a}: {p:.4}</title></circle>\n",
+            px(a),
+            py(p)
+        );
+    }
+    s += "</svg>\n";
+    s
+}
