@@ -137,11 +137,17 @@ fn exact_shapes_get_their_kernels_and_range_warnings() {
             "shape bead = sphere { radius = 1 mm }",
             "shape bead = ellipsoid { semi_axes = (2, 1, 1) mm }",
         )
-        .replace("spacing = 2.2 mm, count = 200", "spacing = 4.5 mm, count = 20");
+        .replace(
+            "spacing = 2.2 mm, count = 200",
+            "spacing = 4.5 mm, count = 20",
+        );
     let (code, v, _) = plan_json(&src, "ell", &[]);
     assert_eq!(code, Some(0), "{v}");
     let k = v["shape_pairs"][0]["kernel"].as_str().expect("kernel");
-    assert!(k.starts_with("ellipsoid–ellipsoid: separating-axis Newton"), "{k}");
+    assert!(
+        k.starts_with("ellipsoid–ellipsoid: separating-axis Newton"),
+        "{k}"
+    );
     assert!(v["shape_pairs"][1]["kernel"]
         .as_str()
         .expect("kernel")
@@ -180,5 +186,8 @@ fn exact_shapes_get_their_kernels_and_range_warnings() {
     assert_eq!(span_text(&w), "drum");
     let m = w["message"].as_str().expect("message");
     // L²/(2R) = (3 mm)² / 18 mm = 0.5 mm, 100 % of the 0.5 mm semi-axis.
-    assert!(m.contains("5.000e-4 m (100.0 % of the smallest semi-axis)"), "{m}");
+    assert!(
+        m.contains("5.000e-4 m (100.0 % of the smallest semi-axis)"),
+        "{m}"
+    );
 }

@@ -434,9 +434,11 @@ pub fn vtu_text(p: &Particles, s: &Spheres, shapes: &[ShapeInfo]) -> String {
     // and (2, 2)): with `rotation`, what a tensor or superquadric glyph needs.
     if shapes.iter().any(|sh| sh.exact.is_some()) {
         let exact = |i: usize| shapes[p.shape[owner(i)] as usize].exact;
-        push_array(&mut t, "Float64", "semi_axes", 3, n, |t, i| match exact(i) {
-            Some(sq) => vec3(t, sq.semi_axes),
-            None => vec3(t, Vec3::new(s.radius[i], s.radius[i], s.radius[i])),
+        push_array(&mut t, "Float64", "semi_axes", 3, n, |t, i| {
+            match exact(i) {
+                Some(sq) => vec3(t, sq.semi_axes),
+                None => vec3(t, Vec3::new(s.radius[i], s.radius[i], s.radius[i])),
+            }
         });
         push_array(&mut t, "Float64", "blockiness", 2, n, |t, i| {
             let (n1, n2) = exact(i).map_or((2.0, 2.0), |sq| (sq.n1, sq.n2));
