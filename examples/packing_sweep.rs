@@ -5,8 +5,8 @@
 //! prints a CSV (aspect, particles, packing fraction of the bed's core, final kinetic energy,
 //! wall time); with `--svg FILE` also draws the chart.
 //!
-//! `cargo run --release --example packing_sweep -- [COUNT] [--svg docs/data/packing_vs_aspect.svg]
-//!  > docs/data/packing_vs_aspect.csv`
+//! `cargo run --release --example packing_sweep -- [COUNT] [--aspects 1,1.8,3]
+//!  [--svg docs/data/packing_vs_aspect.svg] > docs/data/packing_vs_aspect.csv`
 
 use dem_compiler::kernels::{assemble, LawEngine, Specialise};
 use dem_compiler::{check_source, Options};
@@ -26,11 +26,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .position(|a| a == "--svg")
         .and_then(|i| args.get(i + 1))
         .cloned();
+    // `--aspects 1,1.8,3` runs a subset.
+    let aspects: Vec<f64> = match args.iter().position(|a| a == "--aspects") {
+        Some(i) => args
+            .get(i + 1)
+            .ok_or("--aspects needs a list")?
+            .split(',')
+            .map(str::parse)
+            .collect::<Result<_, _>>()?,
+        None => ASPECTS.to_vec(),
+    };
     let case = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/ellipsoid_packing.dem");
     let src = std::fs::read(&case)?;
     println!("aspect,particles,packing_fraction,kinetic_energy_final_j,wall_time_s");
     let mut points = vec![];
-    for aspect in ASPECTS {
+    for aspect in aspects {
         let opts = Options {
             overrides: vec![
                 ("aspect".into(), format!("{aspect}")),
