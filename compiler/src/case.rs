@@ -1558,14 +1558,26 @@ impl Ctx {
                         self.err(Diagnostic::error("E0301", "blockiness exponents must be in [2, 100]", span, "out of range").with_help("2 gives an ellipsoid; larger values make the shape boxier (review eq. 2)"));
                         return None;
                     }
-                    let r = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+                    // The exact bounding radius and volume (the box half-diagonal and the
+                    // ellipsoid's volume are only bounds).
+                    let sq = dem_runtime::geometry::superquadric::Superquadric::new(
+                        dem_runtime::math::Vec3::from_array(a),
+                        [n[0], n[1]],
+                    );
+                    let (r, v) = match sq {
+                        Ok(sq) => (sq.bounding_radius(), sq.volume()),
+                        Err(_) => (
+                            (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt(),
+                            8.0 * a[0] * a[1] * a[2],
+                        ),
+                    };
                     Some((
                         ShapeKind::Superquadric {
                             semi_axes: a,
                             blockiness: [n[0], n[1]],
                         },
                         r,
-                        4.0 / 3.0 * std::f64::consts::PI * a[0] * a[1] * a[2],
+                        v,
                     ))
                 }
                 "polyhedron" => {
