@@ -638,7 +638,11 @@ fn string_lit(s: &str) -> String {
 
 fn with_unit(mut s: String, u: &Option<Unit>) -> String {
     if let Some(u) = u {
-        s.push(' ');
+        // `10. s` would read back as a member access: a number ending in a point keeps its
+        // unit attached, as written.
+        if !s.ends_with('.') {
+            s.push(' ');
+        }
         s.push_str(&unit_str(u));
     }
     s

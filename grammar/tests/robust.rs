@@ -346,3 +346,16 @@ proptest! {
         }
     }
 }
+
+/// A number ending in a point with its unit attached (`10.s`, found by the fuzz test) keeps
+/// the unit attached when formatted: `10. s` would read back as a member access.
+#[test]
+fn trailing_point_number_with_unit_round_trips() {
+    let src = "case c\nparam dt = 10.s\n";
+    let out = format(src).unwrap();
+    assert_eq!(
+        parse(&out).unwrap().items,
+        parse(src).unwrap().items,
+        "{out}"
+    );
+}
