@@ -283,10 +283,6 @@ pub struct Simulation {
     lost_count: u64,
     outputs: Option<Vec<OutputSlot>>,
     walls_version: u64,
-    /// Per shape, its exact surface (ellipsoid, superquadric), if any.
-    surfaces: Vec<Option<crate::exact::Surface>>,
-    /// Whether a group uses a shape with an exact surface.
-    any_exact: bool,
 }
 
 impl std::fmt::Debug for Simulation {
@@ -392,11 +388,7 @@ impl Simulation {
             })
             .collect::<Result<_, _>>()?;
 
-        let surfaces: Vec<_> = shapes
-            .iter()
-            .map(|s| s.exact.map(crate::exact::Surface::new))
-            .collect();
-        let any_exact = surfaces.iter().any(Option::is_some);
+        let any_exact = shapes.iter().any(|s| s.exact.is_some());
         let mut walls = WallState::box_faces(&scene.domain);
         let box_walls = walls.len();
         for w in &scene.walls {
@@ -521,8 +513,6 @@ impl Simulation {
             lost_count: 0,
             outputs: None,
             walls_version: 0,
-            surfaces,
-            any_exact,
         };
         sim.schedule
             .events
@@ -775,14 +765,9 @@ impl Simulation {
             &self.table,
             self.nmat,
         );
-        if self.any_exact {
+        if let Some(ex) = crate::exact::Exact::new(&self.shapes, &p.shape, &p.quat) {
             // The sphere functions saw bounding spheres; the exact contacts are the ones the
             // last evaluation computed (with its velocities).
-            let ex = crate::exact::Exact {
-                surface: &self.surfaces,
-                shape: &p.shape,
-                quat: &p.quat,
-            };
             let sph = &self.spheres;
             let exact = |s: u32| ex.is_exact(sph, s as usize);
             out.retain(|c| !(exact(c.a) || exact(c.b)));
@@ -920,11 +905,7 @@ impl Simulation {
             nlist: &self.nlist,
             laws: &self.laws,
             dt: self.dt,
-            exact: self.any_exact.then_some(crate::exact::Exact {
-                surface: &self.surfaces,
-                shape: &p.shape,
-                quat: &p.quat,
-            }),
+            exact: crate::exact::Exact::new(&self.shapes, &p.shape, &p.quat),
         };
         let sums = crate::forces::Sums {
             force: &mut p.force,

@@ -35,6 +35,7 @@ use crate::geometry::superquadric::Superquadric;
 use crate::grid::PeriodicBox;
 use crate::math::{Quat, Vec3};
 use crate::particles::Spheres;
+use crate::shapes::ShapeInfo;
 use crate::walls::{WallGeom, WallState};
 
 /// Bit set in the history key of a pair contact involving an exact body: such keys sort after
@@ -45,33 +46,12 @@ pub const EXACT_KEY_BIT: u64 = 1 << 62;
 /// [`contact_sq::newton_from`]: the gap is then exact to about 1e-16 of the size).
 const NEWTON_TOL: f64 = 1e-8;
 
-/// The exact surface of a shape, with the figures the contact needs kept per shape.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Surface {
-    /// The surface in the body frame.
-    pub sq: Superquadric,
-    /// Bounding radius, m (a search for a superquadric, so computed once).
-    pub bounding_radius: f64,
-    /// Smallest semi-axis, m.
-    pub size: f64,
-}
-
-impl Surface {
-    /// The surface of `sq`.
-    pub fn new(sq: Superquadric) -> Surface {
-        Surface {
-            sq,
-            bounding_radius: sq.bounding_radius(),
-            size: sq.semi_axes.min_elem(),
-        }
-    }
-}
-
 /// The exact surfaces of a scene, as the force evaluation sees them.
 #[derive(Debug, Clone, Copy)]
 pub struct Exact<'a> {
-    /// Per shape index, the exact surface in the body frame (`None` for spheres and clumps).
-    pub surface: &'a [Option<Surface>],
+    /// The prepared shapes; those with [`ShapeInfo::exact`] have an exact surface (their
+    /// bounding radius, a search for a superquadric, is kept there).
+    pub shapes: &'a [ShapeInfo],
     /// Shape index per particle.
     pub shape: &'a [u32],
     /// Orientation per particle (body → space).
@@ -90,14 +70,24 @@ struct Body {
     size: f64,
 }
 
-impl Exact<'_> {
-    /// The exact surface of sphere `s`'s particle, if it has one.
+impl<'a> Exact<'a> {
+    /// The view of `shapes` for particles of the given shapes and orientations; `None` when
+    /// no shape has an exact surface (the force evaluation then takes no exact branch).
+    pub fn new(shapes: &'a [ShapeInfo], shape: &'a [u32], quat: &'a [Quat]) -> Option<Exact<'a>> {
+        shapes.iter().any(|s| s.exact.is_some()).then_some(Exact {
+            shapes,
+            shape,
+            quat,
+        })
+    }
+
+    /// The shape of sphere `s`'s particle, if it has an exact surface.
     #[inline]
-    pub fn surface_of(&self, sph: &Spheres, s: usize) -> Option<&Surface> {
+    pub fn surface_of(&self, sph: &Spheres, s: usize) -> Option<&ShapeInfo> {
         let p = sph.owner[s] as usize;
-        self.surface
+        self.shapes
             .get(*self.shape.get(p)? as usize)
-            .and_then(Option::as_ref)
+            .filter(|sh| sh.exact.is_some())
     }
 
     /// Whether sphere `s` stands for an exact surface.
@@ -108,13 +98,13 @@ impl Exact<'_> {
 
     /// Sphere `s` as a body centred at `center`.
     fn body(&self, sph: &Spheres, s: usize, center: Vec3) -> Body {
-        match self.surface_of(sph, s) {
-            Some(sf) => Body {
-                sq: sf.sq,
+        match self.surface_of(sph, s).and_then(|sh| Some((sh, sh.exact?))) {
+            Some((sh, sq)) => Body {
+                sq,
                 center,
                 orientation: self.quat[sph.owner[s] as usize],
-                cap: sf.bounding_radius,
-                size: sf.size,
+                cap: sh.bounding_radius,
+                size: sh.min_radius(),
             },
             None => {
                 let r = sph.radius[s];
