@@ -5,7 +5,7 @@
 //! prints a CSV (aspect, particles, packing fraction of the bed's core, final kinetic energy,
 //! wall time); with `--svg FILE` also draws the chart.
 //!
-//! `cargo run --release --example packing_sweep -- [COUNT] [--aspects 1,1.8,3]
+//! `cargo run --release --example packing_sweep -- [COUNT] [--aspects 1,1.8,3] [--width 30mm]
 //!  [--svg docs/data/packing_vs_aspect.svg] > docs/data/packing_vs_aspect.csv`
 
 use dem_compiler::kernels::{assemble, LawEngine, Specialise};
@@ -36,6 +36,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .collect::<Result<_, _>>()?,
         None => ASPECTS.to_vec(),
     };
+    // `--width 30mm` sets the box's footprint (default 20 mm).
+    let width = args
+        .iter()
+        .position(|a| a == "--width")
+        .and_then(|i| args.get(i + 1))
+        .cloned()
+        .unwrap_or_else(|| "20 mm".into());
     let case = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/ellipsoid_packing.dem");
     let src = std::fs::read(&case)?;
     println!("aspect,particles,packing_fraction,kinetic_energy_final_j,wall_time_s");
@@ -45,7 +52,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             overrides: vec![
                 ("aspect".into(), format!("{aspect}")),
                 ("count".into(), format!("{count}")),
-                ("width".into(), "20 mm".into()),
+                ("width".into(), width.clone()),
             ],
             base_dir: case.parent().map(Path::to_path_buf),
         };
@@ -74,14 +81,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         points.push((aspect, phi));
     }
     if let Some(path) = svg {
-        std::fs::write(&path, chart(&points, count))?;
+        std::fs::write(&path, chart(&points, count, &width))?;
         eprintln!("chart written to {path}");
     }
     Ok(())
 }
 
 /// A line chart of packing fraction against aspect ratio (log x axis), as plain SVG.
-fn chart(points: &[(f64, f64)], count: u64) -> String {
+fn chart(points: &[(f64, f64)], count: u64, width: &str) -> String {
+    let mut points = points.to_vec();
+    points.sort_by(|a, b| a.0.total_cmp(&b.0));
     let (w, h, m) = (560.0, 360.0, 60.0);
     let (x0, x1) = (0.3f64.ln(), 3.5f64.ln());
     let (y0, y1) = (0.45, 0.75);
@@ -90,7 +99,7 @@ fn chart(points: &[(f64, f64)], count: u64) -> String {
     let mut s = format!(
         "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n\
          <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
-         <text x=\"{}\" y=\"24\" text-anchor=\"middle\" font-size=\"14\">Poured spheroids ({count} per bed): packing fraction of the core</text>\n",
+         <text x=\"{}\" y=\"24\" text-anchor=\"middle\" font-size=\"14\">Poured spheroids ({count} per bed, {width} box): packing fraction of the core</text>\n",
         w / 2.0
     );
     s += &format!(
