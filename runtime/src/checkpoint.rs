@@ -16,7 +16,7 @@ use crate::math::{Quat, Vec3};
 pub const MAGIC: &[u8; 8] = b"DEMCKPT\0";
 
 /// Format version; a reader refuses any other.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 
 /// FNV-1a, 64 bit: the checksum and the scene fingerprint (not cryptographic; it detects
 /// truncation, corruption and a checkpoint of another scene).

@@ -1161,7 +1161,10 @@ impl Simulation {
         };
         let remap = |key: u64| -> Option<u64> {
             if key & contact::WALL_KEY_BIT == 0 {
-                Some(sm(key >> 32)? << 32 | sm(key & 0xFFFF_FFFF)?)
+                // A pair with an exact body keeps its marker bit (see `exact::pair_key`).
+                let exact = key & crate::exact::EXACT_KEY_BIT;
+                let k = key & !crate::exact::EXACT_KEY_BIT;
+                Some(exact | sm(k >> 32)? << 32 | sm(k & 0xFFFF_FFFF)?)
             } else {
                 let wall = ((key >> 52) & 0x7FF) as usize;
                 let s = sm((key >> 20) & 0xFFFF_FFFF)? as u32;
@@ -1169,6 +1172,7 @@ impl Simulation {
             }
         };
         self.sets = self.sets.iter().map(|set| set.remap(remap)).collect();
+        self.forces.remap_warm_starts(remap);
         self.contacts.retain_mut(|c| match remap(c.key) {
             Some(k) => {
                 c.key = k;
@@ -1752,6 +1756,9 @@ impl Simulation {
             w.vec3(c.lever_b);
             w.f64(c.ratio);
         });
+        let (warm_keys, warm_dirs) = self.forces.warm_starts();
+        w.seq(warm_keys, |w, k| w.u64(*k));
+        w.seq(warm_dirs, |w, d| w.vec3(*d));
         match &self.outputs {
             None => w.bool(false),
             Some(slots) => {
@@ -1979,6 +1986,11 @@ impl Simulation {
         }) {
             return Err(r.error("a contact refers to a sphere or wall that does not exist"));
         }
+        let warm_keys = r.seq(8, |r| r.u64())?;
+        let warm_dirs = r.seq(24, |r| r.vec3())?;
+        if warm_keys.len() != warm_dirs.len() || warm_keys.windows(2).any(|k| k[0] >= k[1]) {
+            return Err(r.error("the warm starts are inconsistent"));
+        }
         let outputs = if r.bool()? {
             let mut slots = self.make_slots()?;
             let n = r.len(9)?;
@@ -2038,6 +2050,8 @@ impl Simulation {
         self.contacts = contacts;
         self.contacts_live = false;
         self.outputs = outputs;
+        // Checked above, so this cannot fail.
+        let _ = self.forces.set_warm_starts(warm_keys, warm_dirs);
         Ok(())
     }
 }

@@ -42,6 +42,12 @@ use crate::walls::{WallGeom, WallState};
 /// the sphere pairs' (`i << 32 | j`, i < 2³⁰) and before the walls'.
 pub const EXACT_KEY_BIT: u64 = 1 << 62;
 
+/// The history key of the pair of spheres `i` < `j` with an exact body.
+#[inline]
+pub fn pair_key(i: u32, j: u32) -> u64 {
+    EXACT_KEY_BIT | (i as u64) << 32 | j as u64
+}
+
 /// Tangent-gradient tolerance of the warm-started Newton ascent, relative to the size (see
 /// [`contact_sq::newton_from`]: the gap is then exact to about 1e-16 of the size).
 const NEWTON_TOL: f64 = 1e-8;
@@ -188,7 +194,7 @@ pub fn pair(
     let rb = c.radius_b.min(bb.cap);
     let (mi, mj) = (b.mass[pi], b.mass[pj]);
     let geom = ContactGeom {
-        key: EXACT_KEY_BIT | (i as u64) << 32 | j as u64,
+        key: pair_key(i as u32, j as u32),
         a: i as u32,
         b: j as u32,
         wall: false,

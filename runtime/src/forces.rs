@@ -212,13 +212,17 @@ pub struct Forces {
     xcand: Vec<u32>,
     /// Their contacts (the overlapping ones), in list order.
     xpairs: Vec<ContactGeom>,
-    /// Per candidate, its contact and next direction (reused buffers).
+    /// Per candidate, its contact, key and direction (the warm start in, the next one out).
     xfound: Vec<Option<ContactGeom>>,
+    xkeys: Vec<u64>,
     xdir: Vec<Vec3>,
-    /// Per neighbour-list pair, the last direction from i's body to j's (zero: none); valid
-    /// for the list build `warm_build`.
-    warm: Vec<Vec3>,
-    warm_build: Option<u64>,
+    /// Warm starts: the exact candidate pairs of the last committed evaluation (keys
+    /// ascending) and their last direction from i's body to j's. Keyed by pair, not by
+    /// neighbour-list slot, so that they do not depend on when the list was rebuilt, and kept
+    /// in checkpoints: a resumed run starts every Newton ascent where the uninterrupted one
+    /// did, bit for bit.
+    warm_keys: Vec<u64>,
+    warm_dirs: Vec<Vec3>,
     walls: Vec<WallContact>,
     /// Geometry of the wall contacts of exact bodies.
     xwalls: Vec<ContactGeom>,
@@ -395,6 +399,8 @@ impl Forces {
             for (set, next) in sets.iter_mut().zip(next.iter_mut()) {
                 std::mem::swap(set, next);
             }
+            std::mem::swap(&mut self.warm_keys, &mut self.xkeys);
+            std::mem::swap(&mut self.warm_dirs, &mut self.xdir);
         }
         let bad = first_bad.into_inner();
         Outcome {
@@ -502,16 +508,25 @@ impl Forces {
             return;
         };
         let pairs = &world.nlist.pairs;
-        if self.warm_build != Some(world.nlist.builds) || self.warm.len() != pairs.len() {
-            self.warm.clear();
-            self.warm.resize(pairs.len(), Vec3::ZERO);
-            self.warm_build = Some(world.nlist.builds);
+        // The warm start of each candidate: a merge of two ascending key lists (the list's
+        // pairs are sorted by (i, j)).
+        self.xkeys.clear();
+        self.xdir.clear();
+        let mut w = 0;
+        for &q in &self.xcand {
+            let (i, j) = pairs[q as usize];
+            let key = crate::exact::pair_key(i, j);
+            while w < self.warm_keys.len() && self.warm_keys[w] < key {
+                w += 1;
+            }
+            let found = w < self.warm_keys.len() && self.warm_keys[w] == key;
+            self.xkeys.push(key);
+            self.xdir
+                .push(if found { self.warm_dirs[w] } else { Vec3::ZERO });
         }
         let (sph, pbox) = (world.spheres, world.pbox);
         let (b, table, nmat) = (&world.bodies, world.table, world.nmat);
-        let warm = &self.warm;
         self.xfound.resize(self.xcand.len(), None);
-        self.xdir.resize(self.xcand.len(), Vec3::ZERO);
         self.xcand
             .par_iter()
             .zip(self.xfound.par_iter_mut().zip(self.xdir.par_iter_mut()))
@@ -520,16 +535,43 @@ impl Forces {
                 let (i, j) = pairs[q as usize];
                 let (i, j) = (i as usize, j as usize);
                 (*geom, *dir) = match pair_props(i, j, sph, b, table, nmat) {
-                    Some(props) => {
-                        crate::exact::pair(i, j, sph, b, ex, pbox, props, warm[q as usize])
-                    }
+                    Some(props) => crate::exact::pair(i, j, sph, b, ex, pbox, props, *dir),
                     None => (None, Vec3::ZERO),
                 };
             });
-        for ((&q, geom), u) in self.xcand.iter().zip(&self.xfound).zip(&self.xdir) {
-            self.warm[q as usize] = *u;
+        for geom in &self.xfound {
             self.xpairs.extend(geom);
         }
+    }
+
+    /// The warm starts of the exact narrow phase (pair keys ascending, directions), for a
+    /// checkpoint.
+    pub fn warm_starts(&self) -> (&[u64], &[Vec3]) {
+        (&self.warm_keys, &self.warm_dirs)
+    }
+
+    /// Replaces the warm starts (from a checkpoint); `None` if the keys are not ascending or
+    /// the lengths differ.
+    pub fn set_warm_starts(&mut self, keys: Vec<u64>, dirs: Vec<Vec3>) -> Option<()> {
+        if keys.len() != dirs.len() || keys.windows(2).any(|k| k[0] >= k[1]) {
+            return None;
+        }
+        self.warm_keys = keys;
+        self.warm_dirs = dirs;
+        Some(())
+    }
+
+    /// Renames the warm starts' sphere indices after particles were removed (`map` is
+    /// monotone, as the history's), dropping those of removed spheres.
+    pub fn remap_warm_starts(&mut self, map: impl Fn(u64) -> Option<u64>) {
+        let (keys, dirs): (Vec<u64>, Vec<Vec3>) = self
+            .warm_keys
+            .iter()
+            .zip(&self.warm_dirs)
+            .filter_map(|(k, d)| map(*k).map(|nk| (nk, *d)))
+            .unzip();
+        self.warm_keys = keys;
+        self.warm_dirs = dirs;
     }
 
     /// Sphere–wall contacts in order of wall, sphere, sub-contact.

@@ -491,3 +491,163 @@ fn an_unwritable_record_path_is_a_clear_error() {
     assert!(matches!(e, RuntimeError::Io { .. }), "{e}");
     assert!(e.to_string().contains("blocker"), "{e}");
 }
+
+/// A pile of ellipsoids and spheres: exact-surface contacts, warm-started from the last
+/// step's normals.
+fn ellipsoid_pile() -> Scene {
+    let mut sc = scene(
+        vec![material("m", 2500.0, 5e6, 0.3)],
+        1e-3,
+        &[[0, 0]],
+        0.008,
+    );
+    // A narrow column, so that the grains pile up.
+    sc.domain.min = [-0.004, -0.004, -0.008];
+    sc.domain.max = [0.004, 0.004, 0.03];
+    sc.gravity = [0.0, 0.0, -9.81];
+    sc.domain.walls = Some(0);
+    sc.shapes.push(Shape {
+        name: "grain".into(),
+        kind: ShapeKind::Ellipsoid {
+            semi_axes: [2e-3, 1e-3, 0.8e-3],
+        },
+    });
+    for (k, shape) in [(0usize, 1usize), (1, 0)] {
+        let mut g = lattice_group(
+            shape,
+            0,
+            Aabb {
+                min: [-0.006; 3],
+                max: [0.006; 3],
+            },
+            4.2e-3,
+            2.1e-3,
+            8,
+        );
+        g.name = format!("g{k}");
+        g.placement = Placement::Random {
+            region: Aabb {
+                min: [-0.0035, -0.0035, -0.0075],
+                max: [0.0035, 0.0035, 0.029],
+            },
+            count: 8,
+            seed: 21 + k as u64,
+        };
+        g.orientation = OrientationInit::Random { seed: 5 + k as u64 };
+        g.velocity = VectorInit::Random {
+            amplitude: 0.5,
+            seed: 9 + k as u64,
+        };
+        sc.groups.push(g);
+    }
+    sc
+}
+
+/// Ellipsoids resume bit for bit: the warm starts of their Newton ascents are part of the
+/// checkpoint, and keyed by pair, so the neighbour list's rebuild at load changes nothing.
+#[test]
+fn ellipsoids_resume_bit_for_bit() {
+    let sc = ellipsoid_pile();
+    let law = || vec![hertz_mindlin(0.5, 0.5)];
+    let dt = 2e-6;
+    let mut a = Simulation::new(&sc, law(), dt, Path::new(".")).unwrap();
+    let mut touched = 0;
+    for _ in 0..6000 {
+        a.step().unwrap();
+        touched += a.stats().contacts;
+    }
+    assert!(touched > 300, "pair contacts over the run: {touched}");
+    let dir = scratch("exact-resume");
+    let mut b = Simulation::new(&sc, law(), dt, Path::new(".")).unwrap();
+    for _ in 0..3777 {
+        b.step().unwrap();
+    }
+    let ckpt = dir.join("e.ckpt");
+    b.write_checkpoint(&ckpt).unwrap();
+    drop(b);
+    let mut c = Simulation::resume(&sc, law(), dt, Path::new("."), &ckpt).unwrap();
+    for _ in 3777..6000 {
+        c.step().unwrap();
+    }
+    assert_eq!(state(&a), state(&c));
+}
+
+/// Two ellipsoids lying on a floor, one on the other in a sheared contact, and a sphere that
+/// leaves the domain (`with_leaver`) or rests far away.
+fn two_ellipsoids(with_leaver: bool) -> Simulation {
+    let mut sc = scene(vec![material("m", 2500.0, 5e6, 0.3)], 1e-3, &[[0, 0]], 0.01);
+    sc.gravity = [0.0, 0.0, -9.81];
+    sc.walls.push(Wall {
+        name: "floor".into(),
+        kind: WallKind::Plane {
+            point: [0.0, 0.0, -0.005],
+            normal: [0.0, 0.0, 1.0],
+        },
+        material: 0,
+        motion: None,
+        moving_from_start: false,
+        remove_at: None,
+    });
+    sc.shapes.push(Shape {
+        name: "grain".into(),
+        kind: ShapeKind::Ellipsoid {
+            semi_axes: [2e-3, 1e-3, 1e-3],
+        },
+    });
+    let region = Aabb {
+        min: [-0.01; 3],
+        max: [0.01; 3],
+    };
+    sc.groups.push(lattice_group(0, 0, region, 5e-3, 1e-3, 1));
+    let mut g = lattice_group(1, 0, region, 5e-3, 2e-3, 2);
+    g.name = "grains".into();
+    sc.groups.push(g);
+    let mut sim =
+        Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-6, Path::new(".")).unwrap();
+    let (x0, v0) = if with_leaver {
+        (Vec3::new(0.008, 0.0, 0.005), Vec3::new(3.0, 0.0, 0.0))
+    } else {
+        (Vec3::new(-0.008, 0.008, 0.005), Vec3::ZERO)
+    };
+    sim.set_particle_state(0, x0, v0, Vec3::ZERO).unwrap();
+    let z = -0.005 + 1e-3;
+    sim.set_particle_state(
+        1,
+        Vec3::new(0.0, 0.0, z),
+        Vec3::new(0.05, 0.0, 0.0),
+        Vec3::ZERO,
+    )
+    .unwrap();
+    sim.set_particle_state(
+        2,
+        Vec3::new(0.0, 0.0, z + 1.999e-3),
+        Vec3::new(-0.05, 0.0, 0.0),
+        Vec3::ZERO,
+    )
+    .unwrap();
+    sim
+}
+
+/// When a particle leaves and the arrays shift, the history of an ellipsoid pair (its key
+/// carries the exact-surface bit) and its warm start are renamed, not dropped: the pair goes
+/// on bit for bit as in the run without the leaver.
+#[test]
+fn exact_pair_history_survives_particle_removal() {
+    let mut a = two_ellipsoids(true);
+    let mut b = two_ellipsoids(false);
+    for _ in 0..1500 {
+        a.step().unwrap();
+        b.step().unwrap();
+    }
+    assert_eq!(a.lost_particles().0, 1);
+    assert_eq!(a.stats().contacts, 1, "the ellipsoids are in contact");
+    let key = dem_runtime::exact::pair_key(0, 1);
+    assert!(a
+        .contact_state(key)
+        .is_some_and(|s| s.iter().any(|v| *v != 0.0)));
+    for (i, j) in [(0, 1), (1, 2)] {
+        assert_eq!(a.particles().pos[i], b.particles().pos[j]);
+        assert_eq!(a.particles().vel[i], b.particles().vel[j]);
+        assert_eq!(a.particles().omega[i], b.particles().omega[j]);
+    }
+}
