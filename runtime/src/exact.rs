@@ -30,7 +30,7 @@
 //! the curvature it uses).
 
 use crate::contact::{Bodies, ContactGeom, PairProps};
-use crate::geometry::contact_sq::{self, Placed};
+use crate::geometry::contact_sq::{self, Convex, ContactGeometry, Placed, WorldEllipsoid};
 use crate::geometry::superquadric::Superquadric;
 use crate::grid::PeriodicBox;
 use crate::math::{Quat, Vec3};
@@ -138,6 +138,37 @@ impl Body {
             orientation: self.orientation,
         }
     }
+
+    fn world(&self) -> WorldEllipsoid {
+        WorldEllipsoid::new(self.sq.semi_axes, self.center, self.orientation)
+    }
+}
+
+/// The signed distance of `a` and `b` from the direction `u0`: `Err(u)` when `u0` (or, for a
+/// cold start, the search) shows them apart, with the direction to start from next time.
+fn solve<A: Convex, B: Convex>(
+    a: &A,
+    b: &B,
+    u0: Vec3,
+    warm: bool,
+    scale: f64,
+) -> Result<ContactGeometry, Vec3> {
+    let (g0, wa, wb) = contact_sq::gap(a, b, u0);
+    if g0 > 0.0 {
+        return Err(u0);
+    }
+    let c = if warm {
+        contact_sq::newton_from(a, b, (u0, g0, wa, wb), scale, NEWTON_TOL)
+    } else {
+        contact_sq::pair_contact_scaled(a, b, scale)
+    };
+    // A NaN distance goes on as a contact: its force is then non-finite and the monitor
+    // stops the run with the cause, instead of the pair silently passing through.
+    if c.distance >= 0.0 {
+        Err(c.normal)
+    } else {
+        Ok(c)
+    }
 }
 
 /// The contact of the candidate pair of spheres `i` < `j` (at least one exact), warm-started
@@ -159,29 +190,26 @@ pub fn pair(
     let cb = ca - d;
     let ba = ex.body(sph, i, ca);
     let bb = ex.body(sph, j, cb);
-    let (pa, pb) = (ba.placed(), bb.placed());
     let centre_line = if d.norm2() > 0.0 {
         -d / d.norm()
     } else {
         Vec3::new(0.0, 0.0, 1.0)
     };
-    let warm_ok = warm.norm2() > 0.5;
-    let u0 = if warm_ok { warm } else { centre_line };
-    let (g0, wa, wb) = contact_sq::gap(&pa, &pb, u0);
-    if g0 > 0.0 {
-        return (None, u0);
-    }
+    let warm = (warm.norm2() > 0.5).then_some(warm);
+    let u0 = warm.unwrap_or(centre_line);
     let scale = ba.cap + bb.cap;
-    let c = if warm_ok {
-        contact_sq::newton_from(&pa, &pb, (u0, g0, wa, wb), scale, NEWTON_TOL)
-    } else {
-        contact_sq::pair_contact_scaled(&pa, &pb, scale)
+    // Ellipsoids (spheres included) through their world shape matrices, the rest through
+    // the superquadric formulas in the body frame.
+    let found = match (ba.sq.is_ellipsoid(), bb.sq.is_ellipsoid()) {
+        (true, true) => solve(&ba.world(), &bb.world(), u0, warm.is_some(), scale),
+        (true, false) => solve(&ba.world(), &bb.placed(), u0, warm.is_some(), scale),
+        (false, true) => solve(&ba.placed(), &bb.world(), u0, warm.is_some(), scale),
+        (false, false) => solve(&ba.placed(), &bb.placed(), u0, warm.is_some(), scale),
     };
-    // A NaN distance goes on as a contact: its force is then non-finite and the monitor
-    // stops the run with the cause, instead of the pair silently passing through.
-    if c.distance >= 0.0 {
-        return (None, c.normal);
-    }
+    let c = match found {
+        Ok(c) => c,
+        Err(u) => return (None, u),
+    };
     let n = -c.normal;
     let overlap = -c.distance;
     let (pi, pj) = (sph.owner[i] as usize, sph.owner[j] as usize);

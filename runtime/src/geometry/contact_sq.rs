@@ -147,6 +147,136 @@ impl Placed<'_> {
     }
 }
 
+/// A convex body placed in the world, as the contact methods need it: the support map, the
+/// radius-of-curvature tensor there (on two tangent vectors) and the Gaussian radius.
+pub trait Convex {
+    /// Centre (a point inside), m.
+    fn center(&self) -> Vec3;
+    /// The body's three axes in the world (starting directions of a cold search).
+    fn axes(&self) -> [Vec3; 3];
+    /// World support point along `d` (any non-zero length).
+    fn support(&self, d: Vec3) -> Vec3;
+    /// The radius-of-curvature tensor at the support point `p` along the unit `d` on the
+    /// tangent vectors (t1, t2): (t1ᵀRt1, t1ᵀRt2, t2ᵀRt2), curvatures at least `k_min`.
+    fn tangent_radius(&self, d: Vec3, p: Vec3, t1: Vec3, t2: Vec3, k_min: f64) -> (f64, f64, f64);
+    /// Gaussian radius of curvature at the support point `p` along the unit `d`.
+    fn gaussian_radius_at(&self, d: Vec3, p: Vec3) -> f64;
+}
+
+impl Convex for Placed<'_> {
+    fn center(&self) -> Vec3 {
+        self.position
+    }
+
+    fn axes(&self) -> [Vec3; 3] {
+        [
+            self.orientation.rotate(Vec3::new(1.0, 0.0, 0.0)),
+            self.orientation.rotate(Vec3::new(0.0, 1.0, 0.0)),
+            self.orientation.rotate(Vec3::new(0.0, 0.0, 1.0)),
+        ]
+    }
+
+    #[inline]
+    fn support(&self, d: Vec3) -> Vec3 {
+        Placed::support(self, d)
+    }
+
+    #[inline]
+    fn tangent_radius(&self, d: Vec3, p: Vec3, t1: Vec3, t2: Vec3, k_min: f64) -> (f64, f64, f64) {
+        Placed::tangent_radius(self, d, p, t1, t2, k_min)
+    }
+
+    #[inline]
+    fn gaussian_radius_at(&self, _d: Vec3, p: Vec3) -> f64 {
+        self.gaussian_radius(p)
+    }
+}
+
+/// An ellipsoid placed in the world through its shape matrix M = R A² Rᵀ (symmetric; A the
+/// semi-axes, R the orientation): support c + M d/√(dᵀMd), radius tensor (M − ppᵀ)/h. Formed
+/// once per contact, it replaces the two quaternion rotations of every support evaluation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorldEllipsoid {
+    center: Vec3,
+    /// M as (xx, xy, xz, yy, yz, zz).
+    m: [f64; 6],
+    axes: [Vec3; 3],
+}
+
+impl WorldEllipsoid {
+    /// The ellipsoid with `semi_axes` along the body axes, centred at `center`, turned by
+    /// `orientation` (body → world).
+    pub fn new(semi_axes: Vec3, center: Vec3, orientation: Quat) -> WorldEllipsoid {
+        let r = orientation.to_matrix();
+        let a2 = [
+            semi_axes.x * semi_axes.x,
+            semi_axes.y * semi_axes.y,
+            semi_axes.z * semi_axes.z,
+        ];
+        let m = |i: usize, j: usize| (0..3).map(|k| r[i][k] * a2[k] * r[j][k]).sum::<f64>();
+        WorldEllipsoid {
+            center,
+            m: [m(0, 0), m(0, 1), m(0, 2), m(1, 1), m(1, 2), m(2, 2)],
+            axes: [
+                Vec3::new(r[0][0], r[1][0], r[2][0]),
+                Vec3::new(r[0][1], r[1][1], r[2][1]),
+                Vec3::new(r[0][2], r[1][2], r[2][2]),
+            ],
+        }
+    }
+
+    #[inline]
+    fn mul(&self, v: Vec3) -> Vec3 {
+        let m = &self.m;
+        Vec3::new(
+            m[0] * v.x + m[1] * v.y + m[2] * v.z,
+            m[1] * v.x + m[3] * v.y + m[4] * v.z,
+            m[2] * v.x + m[4] * v.y + m[5] * v.z,
+        )
+    }
+}
+
+impl Convex for WorldEllipsoid {
+    fn center(&self) -> Vec3 {
+        self.center
+    }
+
+    fn axes(&self) -> [Vec3; 3] {
+        self.axes
+    }
+
+    #[inline]
+    fn support(&self, d: Vec3) -> Vec3 {
+        let md = self.mul(d);
+        let h = d.dot(md).sqrt();
+        if h > 0.0 {
+            self.center + md / h
+        } else {
+            self.center
+        }
+    }
+
+    #[inline]
+    fn tangent_radius(&self, d: Vec3, p: Vec3, t1: Vec3, t2: Vec3, _k_min: f64) -> (f64, f64, f64) {
+        let h = (p - self.center).dot(d);
+        let pr = p - self.center;
+        let (m1, m2) = (self.mul(t1), self.mul(t2));
+        let (p1, p2) = (pr.dot(t1), pr.dot(t2));
+        (
+            (t1.dot(m1) - p1 * p1) / h,
+            (t1.dot(m2) - p1 * p2) / h,
+            (t2.dot(m2) - p2 * p2) / h,
+        )
+    }
+
+    #[inline]
+    fn gaussian_radius_at(&self, d: Vec3, p: Vec3) -> f64 {
+        let (t1, t2) = tangent_basis(d);
+        let (a, b, c) = self.tangent_radius(d, p, t1, t2, 0.0);
+        (a * c - b * b).max(0.0).sqrt()
+    }
+}
+
 /// The geometry of one contact (or near-contact).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactGeometry {
@@ -217,7 +347,7 @@ pub fn ellipsoid_plane_distance(
 }
 
 /// gap(u) and the witness points: u·(s_B(−u) − s_A(u)), positive when u separates.
-pub fn gap(a: &Placed, b: &Placed, u: Vec3) -> (f64, Vec3, Vec3) {
+pub fn gap<A: Convex + ?Sized, B: Convex + ?Sized>(a: &A, b: &B, u: Vec3) -> (f64, Vec3, Vec3) {
     let wa = a.support(u);
     let wb = b.support(-u);
     (u.dot(wb - wa), wa, wb)
@@ -232,19 +362,18 @@ pub fn pair_contact(a: &Placed, b: &Placed) -> ContactGeometry {
 
 /// [`pair_contact`] with the sum of the bounding radii given (a superquadric's takes a
 /// search to compute; the engine keeps it per shape).
-pub fn pair_contact_scaled(a: &Placed, b: &Placed, scale: f64) -> ContactGeometry {
+pub fn pair_contact_scaled<A: Convex + ?Sized, B: Convex + ?Sized>(
+    a: &A,
+    b: &B,
+    scale: f64,
+) -> ContactGeometry {
     let mut starts = Vec::with_capacity(7);
-    let d = b.position - a.position;
+    let d = b.center() - a.center();
     if d.norm() > 0.0 {
         starts.push(d / d.norm());
     }
-    for q in [a.orientation, b.orientation] {
-        for e in [
-            Vec3::new(1.0, 0.0, 0.0),
-            Vec3::new(0.0, 1.0, 0.0),
-            Vec3::new(0.0, 0.0, 1.0),
-        ] {
-            let w = q.rotate(e);
+    for axes in [a.axes(), b.axes()] {
+        for w in axes {
             // The sign that points from A towards B.
             starts.push(if w.dot(d) >= 0.0 { w } else { -w });
         }
@@ -264,7 +393,12 @@ pub fn pair_contact_scaled(a: &Placed, b: &Placed, scale: f64) -> ContactGeometr
 }
 
 /// Newton ascent of gap(u) from `u0`; `scale` is the sum of the bounding radii.
-pub fn newton(a: &Placed, b: &Placed, u0: Vec3, scale: f64) -> ContactGeometry {
+pub fn newton<A: Convex + ?Sized, B: Convex + ?Sized>(
+    a: &A,
+    b: &B,
+    u0: Vec3,
+    scale: f64,
+) -> ContactGeometry {
     let u = u0 / u0.norm();
     let (g, wa, wb) = gap(a, b, u);
     newton_from(a, b, (u, g, wa, wb), scale, 1e-11)
@@ -274,9 +408,9 @@ pub fn newton(a: &Placed, b: &Placed, u0: Vec3, scale: f64) -> ContactGeometry {
 /// (u, gap, witness a, witness b)), stopping when the tangent gradient is below
 /// `tol × scale`. [`newton`] asks for 1e-11; a time step needs far less: the gap's error is
 /// about |∇|²/(2H) with H ≳ scale, so `tol` = 1e-8 leaves an error of 1e-16 of the size.
-pub fn newton_from(
-    a: &Placed,
-    b: &Placed,
+pub fn newton_from<A: Convex + ?Sized, B: Convex + ?Sized>(
+    a: &A,
+    b: &B,
     start: (Vec3, f64, Vec3, Vec3),
     scale: f64,
     tol: f64,
@@ -362,8 +496,8 @@ pub fn newton_from(
         point: (wa + wb) * 0.5,
         witness_a: wa,
         witness_b: wb,
-        radius_a: a.gaussian_radius(wa),
-        radius_b: b.gaussian_radius(wb),
+        radius_a: a.gaussian_radius_at(u, wa),
+        radius_b: b.gaussian_radius_at(-u, wb),
         iterations,
         converged,
     }
