@@ -45,6 +45,16 @@ pub struct Probe {
     pub peak_memory_bytes: Option<u64>,
     /// Memory per particle at that peak, bytes.
     pub memory_per_particle_bytes: Option<f64>,
+    /// Estimate of the process's memory at the probe's end (resident memory before the scene
+    /// was built plus the engine's [`dem_runtime::engine::MemoryModel`] of the probe's
+    /// particles, spheres, pairs and contacts), bytes: to compare with the measured peak.
+    pub estimated_memory_now_bytes: Option<u64>,
+    /// Estimated peak of the whole schedule, bytes: every particle the schedule creates, in a
+    /// settled bed (at least 4 neighbour pairs and 3.5 contacts per collision sphere), plus
+    /// the text of one VTK frame (built in memory before it is written) if it writes frames.
+    pub estimated_peak_memory_bytes: Option<u64>,
+    /// Particles the schedule creates in all.
+    pub schedule_particles: u64,
     /// Bytes one VTK frame of the current state takes.
     pub vtk_frame_bytes: usize,
     /// VTK frames the schedule writes.
@@ -69,11 +79,20 @@ pub struct Report {
     pub law_compile_us: f64,
 }
 
-fn peak_rss() -> Option<u64> {
+/// A memory figure of this process from `/proc/self/status` (Linux), bytes.
+fn status_kb(field: &str) -> Option<u64> {
     let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let line = s.lines().find(|l| l.starts_with(field))?;
     let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb * 1024)
+}
+
+fn peak_rss() -> Option<u64> {
+    status_kb("VmHWM:")
+}
+
+fn current_rss() -> Option<u64> {
+    status_kb("VmRSS:")
 }
 
 /// Runs the probe: at most `max_steps` steps or `max_secs` seconds.
@@ -92,8 +111,10 @@ pub fn probe(
     }
     let pool = builder.build().map_err(|e| e.to_string())?;
     pool.install(|| {
+        let before = current_rss();
         let mut sim =
             dem_runtime::Simulation::new(scene, laws, dt, base).map_err(|e| e.to_string())?;
+        let placed = sim.particles().len() as u64;
         let schedule_steps = (scene.schedule.end_time / dt).round().max(0.0) as u64;
         let limit = max_steps.min(schedule_steps.max(1));
         let t = Instant::now();
@@ -110,6 +131,8 @@ pub fn probe(
         let stats = sim.stats();
         max_overlap = max_overlap.max(stats.max_overlap_ratio);
         let per_step = wall / steps.max(1) as f64;
+        // Before the frame text below is built: the probe writes no frames.
+        let peak = peak_rss();
         let vtk_frame_bytes =
             dem_runtime::output::vtu_text(sim.particles(), sim.spheres(), sim.shapes()).len();
         let vtk_frames: u64 = scene
@@ -119,8 +142,46 @@ pub fn probe(
             .filter(|o| matches!(o.kind, OutputKind::Vtk { .. }))
             .map(|o| (scene.schedule.end_time / o.every).floor() as u64 + 1)
             .sum();
-        let peak = peak_rss();
         let skin = sim.skin();
+        // Every particle the schedule creates: the pours' counts on top of what was placed.
+        let poured: u64 = scene
+            .groups
+            .iter()
+            .map(|g| match g.placement {
+                dem_runtime::scene::Placement::Pour { count, .. } => count,
+                _ => 0,
+            })
+            .sum();
+        let schedule_particles = placed + poured;
+        let model = sim.memory_model();
+        let (n, ns) = (stats.particles as u64, sim.spheres().len() as u64);
+        let (np, nc) = (
+            sim.neighbor_pairs() as u64,
+            stats.contacts + stats.wall_contacts,
+        );
+        let spp = if n > 0 { ns as f64 / n as f64 } else { 1.0 };
+        let sf = schedule_particles as f64 * spp;
+        let per_sphere = |x: u64, floor: f64| {
+            if ns > 0 {
+                (x as f64 / ns as f64).max(floor)
+            } else {
+                floor
+            }
+        };
+        // A VTK frame is built in memory before it is written: its text is part of the peak.
+        let frame = if vtk_frames > 0 {
+            vtk_frame_bytes as u64
+        } else {
+            0
+        };
+        let frame_final = (frame as f64 * schedule_particles as f64 / n.max(1) as f64) as u64;
+        let final_bytes = frame_final
+            + model.bytes(
+                schedule_particles,
+                sf as u64,
+                (sf * per_sphere(np, 4.0)) as u64,
+                (sf * per_sphere(nc as u64, 3.5)) as u64,
+            );
         Ok(Probe {
             steps,
             wall_s: wall,
@@ -141,6 +202,9 @@ pub fn probe(
             lost_particles: sim.lost_particles().0,
             peak_memory_bytes: peak,
             memory_per_particle_bytes: peak.map(|p| p as f64 / stats.particles.max(1) as f64),
+            estimated_memory_now_bytes: before.map(|b| b + model.bytes(n, ns, np, nc as u64)),
+            estimated_peak_memory_bytes: before.map(|b| b + final_bytes),
+            schedule_particles,
             vtk_frame_bytes,
             vtk_frames,
             vtk_output_bytes: vtk_frame_bytes as u64 * vtk_frames,
@@ -330,6 +394,16 @@ pub fn print_human(r: &Report) {
                     "  peak memory {} ({:.0} B per particle)",
                     si_bytes(m as f64),
                     pp
+                );
+            }
+            if let (Some(now), Some(end)) =
+                (p.estimated_memory_now_bytes, p.estimated_peak_memory_bytes)
+            {
+                println!(
+                    "  memory estimate: {} at the probe's end; {} for the schedule's {} particles in a settled bed",
+                    si_bytes(now as f64),
+                    si_bytes(end as f64),
+                    p.schedule_particles
                 );
             }
             println!(

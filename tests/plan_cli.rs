@@ -191,3 +191,30 @@ fn exact_shapes_get_their_kernels_and_range_warnings() {
         "{m}"
     );
 }
+
+/// The memory estimate: the engine's per-item model of the probe's own state against the
+/// measured peak of S1 (20 000 beads). The model leaves out vector growth slack and transient
+/// buffers, so it reads low: 0.6–1.05 of the measured peak (measured 0.76). The schedule's
+/// estimate, for a settled bed of every particle plus one VTK frame, is larger still.
+#[test]
+fn memory_estimate_tracks_the_measured_peak() {
+    let case = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/settle.dem");
+    let out = dem()
+        .args(["plan", "--format", "json", "--threads", "1"])
+        .arg(&case)
+        .output()
+        .expect("runs");
+    let v: serde_json::Value =
+        serde_json::from_str(&String::from_utf8_lossy(&out.stdout)).expect("JSON");
+    let p = &v["probe"];
+    let peak = p["peak_memory_bytes"].as_f64().expect("peak");
+    let now = p["estimated_memory_now_bytes"].as_f64().expect("estimate");
+    let end = p["estimated_peak_memory_bytes"].as_f64().expect("estimate");
+    assert_eq!(p["schedule_particles"], 20000);
+    let r = now / peak;
+    assert!(
+        (0.6..=1.05).contains(&r),
+        "estimate {now} vs measured {peak}: {r}"
+    );
+    assert!(end > now, "{end} vs {now}");
+}

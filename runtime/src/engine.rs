@@ -89,6 +89,32 @@ impl Stats {
     }
 }
 
+/// Bytes the engine keeps per item (the element sizes of its arrays), for memory estimates:
+/// total ≈ fixed + per_particle·N + per_sphere·S + per_pair·P + per_contact·C. Growth slack of
+/// the vectors (up to 2× just after a doubling) is not included.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct MemoryModel {
+    /// Bytes per particle.
+    pub per_particle: u64,
+    /// Bytes per collision sphere.
+    pub per_sphere: u64,
+    /// Bytes per neighbour-list pair.
+    pub per_pair: u64,
+    /// Bytes per contact.
+    pub per_contact: u64,
+}
+
+impl MemoryModel {
+    /// The bytes of `particles` particles with `spheres` collision spheres, `pairs`
+    /// neighbour-list pairs and `contacts` contacts.
+    pub fn bytes(&self, particles: u64, spheres: u64, pairs: u64, contacts: u64) -> u64 {
+        self.per_particle * particles
+            + self.per_sphere * spheres
+            + self.per_pair * pairs
+            + self.per_contact * contacts
+    }
+}
+
 /// How [`Simulation::run_schedule`] runs.
 #[derive(Debug, Clone, Default)]
 pub struct RunOptions {
@@ -828,6 +854,47 @@ impl Simulation {
     /// Number of neighbour-list builds so far.
     pub fn neighbor_rebuilds(&self) -> u64 {
         self.nlist.builds
+    }
+
+    /// Candidate pairs in the neighbour list now.
+    pub fn neighbor_pairs(&self) -> usize {
+        self.nlist.pairs.len()
+    }
+
+    /// What the engine's arrays take per particle, collision sphere, neighbour-list pair and
+    /// contact, from the sizes of the element types it stores (see [`MemoryModel`]).
+    pub fn memory_model(&self) -> MemoryModel {
+        use std::mem::size_of;
+        let v3 = size_of::<Vec3>() as u64;
+        // Particles: id, pos, vel, quat, omega, angmom, force, torque, mass, inertia,
+        // isotropic, shape, material, group, first_sphere, sphere_count; the velocity and
+        // angular-velocity snapshots of the force evaluation.
+        let per_particle = 8 + 7 * v3 + size_of::<Quat>() as u64 + 8 + 1 + 5 * 4 + 2 * v3;
+        // Spheres: owner, body_offset, offset, pos, radius; the list's reference position;
+        // the cell grid's entry during a build (cell index and sphere index).
+        let per_sphere = 4 + 3 * v3 + 8 + v3 + 8;
+        // A (u32, u32) pair, and its index in the overlap pass's block when it touches.
+        let per_pair = 8 + 4;
+        // History in two buffers (key and state columns), the force record, the touching
+        // index; for exact surfaces the contact record (built in a reused buffer).
+        let ns = self
+            .laws
+            .iter()
+            .map(|l| l.state_columns())
+            .max()
+            .unwrap_or(0) as u64;
+        let exact = if self.shapes.iter().any(|s| s.exact.is_some()) {
+            2 * size_of::<ContactGeom>() as u64
+        } else {
+            0
+        };
+        let per_contact = 2 * (8 + 8 * ns) + 80 + 4 + exact;
+        MemoryModel {
+            per_particle,
+            per_sphere,
+            per_pair,
+            per_contact,
+        }
     }
 
     /// Overwrites the state of particle `i` (for tests and tools); the forces are re-evaluated

@@ -30,7 +30,7 @@
 //! the curvature it uses).
 
 use crate::contact::{Bodies, ContactGeom, PairProps};
-use crate::geometry::contact_sq::{self, Convex, ContactGeometry, Placed, WorldEllipsoid};
+use crate::geometry::contact_sq::{self, ContactGeometry, Convex, Placed, WorldEllipsoid};
 use crate::geometry::superquadric::Superquadric;
 use crate::grid::PeriodicBox;
 use crate::math::{Quat, Vec3};
