@@ -64,6 +64,15 @@ fn plan_reports_pipeline_time_step_and_probe_without_writing() {
     assert_eq!(v["laws"][0]["law"], "hertz_mindlin");
     assert_eq!(v["laws"][0]["history"], true);
     assert_eq!(v["shape_pairs"][0]["kernel"], "sphere–sphere, analytic");
+    // Identical spheres: the single-radius fast path is listed among the reductions.
+    assert!(v["reductions"]
+        .as_array()
+        .expect("array")
+        .iter()
+        .any(|r| r["what"] == "spheres"
+            && r["why"]
+                .as_str()
+                .is_some_and(|w| w.contains("single-radius fast path"))));
     let g = &v["timestep"]["groups"][0];
     // T_R = π R √(ρ/G) / (0.1631 ν + 0.8766), G = E / (2 (1 + ν)).
     let gm: f64 = 50e6 / 2.6;

@@ -467,6 +467,24 @@ pub fn static_plan(
             what: "narrow phase".into(),
             why: "only spheres: only the sphere–sphere and sphere–wall kernels are used".into(),
         });
+        let radii: Vec<f64> = scene
+            .groups
+            .iter()
+            .filter_map(|g| match scene.shapes.get(g.shape).map(|s| &s.kind) {
+                Some(ShapeKind::Sphere { radius }) => Some(*radius),
+                _ => None,
+            })
+            .collect();
+        if radii.windows(2).all(|w| w[0] == w[1]) {
+            if let Some(r) = radii.first() {
+                reductions.push(Reduction {
+                    what: "spheres".into(),
+                    why: format!(
+                        "every particle is a sphere of radius {r:.4e} m: the single-radius fast path (no radius read per neighbour pair or contact)"
+                    ),
+                });
+            }
+        }
     }
     for l in &laws_out {
         if !l.history {

@@ -309,6 +309,11 @@ pub struct Simulation {
     lost_count: u64,
     outputs: Option<Vec<OutputSlot>>,
     walls_version: u64,
+    /// The single-radius fast path's radius, valid for the neighbour-list build and sphere
+    /// count `single_radius_build` (radii change only when spheres are added or removed).
+    single_radius: Option<f64>,
+    single_radius_build: Option<(u64, usize)>,
+    single_radius_allowed: bool,
 }
 
 impl std::fmt::Debug for Simulation {
@@ -539,6 +544,9 @@ impl Simulation {
             lost_count: 0,
             outputs: None,
             walls_version: 0,
+            single_radius: None,
+            single_radius_build: None,
+            single_radius_allowed: true,
         };
         sim.schedule
             .events
@@ -856,6 +864,28 @@ impl Simulation {
         self.nlist.builds
     }
 
+    /// The radius of every collision sphere when they all have the same one and no particle
+    /// has an exact surface (the force evaluation's single-radius fast path); checked once per
+    /// neighbour-list build or change of the sphere count.
+    fn single_radius(&mut self) -> Option<f64> {
+        let now = (self.nlist.builds, self.spheres.len());
+        if self.single_radius_build != Some(now) {
+            let r = self.spheres.radius.first().copied();
+            let same = r.is_some_and(|r| self.spheres.radius.iter().all(|&x| x == r));
+            let exact = self.shapes.iter().any(|s| s.exact.is_some());
+            self.single_radius = r.filter(|_| same && !exact && self.single_radius_allowed);
+            self.single_radius_build = Some(now);
+        }
+        self.single_radius
+    }
+
+    /// Turns the single-radius fast path off (or on again), to measure it against the general
+    /// path or to check that both give the same bits.
+    pub fn set_single_radius_path(&mut self, on: bool) {
+        self.single_radius_allowed = on;
+        self.single_radius_build = None;
+    }
+
     /// Candidate pairs in the neighbour list now.
     pub fn neighbor_pairs(&self) -> usize {
         self.nlist.pairs.len()
@@ -956,6 +986,7 @@ impl Simulation {
         if self.nlist.needs_rebuild(&self.spheres, &self.pbox) {
             self.nlist.build(&self.spheres, &self.pbox);
         }
+        let single_radius = self.single_radius();
         let p = &mut self.particles;
         let world = crate::forces::World {
             spheres: &self.spheres,
@@ -973,6 +1004,7 @@ impl Simulation {
             laws: &self.laws,
             dt: self.dt,
             exact: crate::exact::Exact::new(&self.shapes, &p.shape, &p.quat),
+            single_radius,
         };
         let sums = crate::forces::Sums {
             force: &mut p.force,

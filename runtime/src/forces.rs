@@ -163,6 +163,10 @@ pub struct World<'a> {
     /// The exact surfaces, when any particle has one (`None`: a scene of spheres and clumps,
     /// which then takes no exact-surface branch at all).
     pub exact: Option<Exact<'a>>,
+    /// The radius of every collision sphere, when they all have the same (a scene of identical
+    /// spheres): the overlap pass and the contacts then read no radii (the single-radius fast
+    /// path; the same arithmetic on the same values, so the same bits).
+    pub single_radius: Option<f64>,
 }
 
 /// Where the sums go.
@@ -425,6 +429,8 @@ impl Forces {
         let periodic = pbox.periodic.iter().any(|&p| p);
         // Every material pair interacts (the usual case): no table look-up per pair.
         let all_interact = table.iter().all(Option::is_some);
+        // `pair_touch`'s (r_i + r_j)² with every radius the same.
+        let single_rs2 = world.single_radius.map(|r| (r + r) * (r + r));
         self.blocks
             .par_iter_mut()
             .enumerate()
@@ -438,6 +444,8 @@ impl Forces {
                     let (i, j) = (i as usize, j as usize);
                     let mut touching = if periodic {
                         pair_touch(i, j, sph, pbox).is_some()
+                    } else if let Some(rs2) = single_rs2 {
+                        (sph.pos[i] - sph.pos[j]).norm2() < rs2
                     } else {
                         // The same test as `pair_touch` without the minimum image.
                         let rs = sph.radius[i] + sph.radius[j];
@@ -775,9 +783,17 @@ unsafe fn chunk(
             *at(col::NORMAL, o) = d.x;
             *at(col::NORMAL + 1, o) = d.y;
             *at(col::NORMAL + 2, o) = d.z;
-            *at(col::REDUCED_RADIUS, o) = sph.radius[i];
         }
-        s.rj[o] = sph.radius[j];
+        if world.single_radius.is_none() {
+            unsafe { *at(col::REDUCED_RADIUS, o) = sph.radius[i] };
+            s.rj[o] = sph.radius[j];
+        }
+    }
+    if let Some(r) = world.single_radius {
+        // SAFETY: one column of the scratch, `np` ≤ CHUNK values.
+        unsafe { std::slice::from_raw_parts_mut(inp.add(col::REDUCED_RADIUS * STRIDE), np) }
+            .fill(r);
+        s.rj[..np].fill(r);
     }
     // SAFETY: five distinct columns of the scratch (each `np` ≤ CHUNK values, no overlap)
     // and the scratch's own vectors: the slices do not alias.

@@ -516,3 +516,57 @@ fn packing_fraction_of_a_cubic_lattice_is_pi_over_6() {
         "packing fraction {phi}"
     );
 }
+
+/// The single-radius fast path (identical spheres: no radii read per pair or contact) gives
+/// the bits of the general path.
+#[test]
+fn single_radius_path_gives_the_general_paths_bits() {
+    let r = 1e-3;
+    let mut sc = scene(vec![material("glass", 2500.0, 5e6, 0.3)], r, &[[0, 0]], 1.0);
+    sc.gravity = [0.0, 0.0, -9.81];
+    sc.domain.min = [0.0, 0.0, 0.0];
+    sc.domain.max = [0.022, 0.022, 0.06];
+    sc.domain.walls = Some(0);
+    let mut g = lattice_group(
+        0,
+        0,
+        Aabb {
+            min: [0.0, 0.0, 0.0],
+            max: [0.022, 0.022, 0.06],
+        },
+        2.2e-3,
+        1.1e-3,
+        500,
+    );
+    g.velocity = VectorInit::Random {
+        amplitude: 0.2,
+        seed: 3,
+    };
+    sc.groups.push(g);
+    let run = |fast: bool| {
+        let mut sim = Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-5, Path::new("."))
+            .expect("simulation");
+        sim.set_single_radius_path(fast);
+        let mut touched = 0;
+        for _ in 0..2000 {
+            sim.step().expect("step");
+            touched += sim.stats().contacts;
+        }
+        let p = sim.particles();
+        let bits: Vec<u64> = (0..p.len())
+            .flat_map(|i| {
+                [p.pos[i], p.vel[i], p.omega[i]]
+                    .into_iter()
+                    .flat_map(|v| v.to_array().map(f64::to_bits))
+            })
+            .collect();
+        (bits, touched)
+    };
+    let (fast, touched) = run(true);
+    let (general, _) = run(false);
+    assert!(
+        touched > 1000,
+        "too few contacts to test anything: {touched}"
+    );
+    assert_eq!(fast, general);
+}
