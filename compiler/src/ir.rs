@@ -472,11 +472,24 @@ impl Graph {
                     Some(false) => return b,
                     None => {}
                 }
-                if let Node::Not(x) = self.nodes[c as usize] {
-                    Node::Select(x, b, a)
-                } else {
-                    n
+                let (c, a, b) = match self.nodes[c as usize] {
+                    Node::Not(x) => (x, b, a),
+                    _ => (c, a, b),
+                };
+                // An arm that selects on the same condition again can take its own side
+                // directly (nested `if`s on one condition).
+                let a = match self.nodes[a as usize] {
+                    Node::Select(ac, x, _) if ac == c => x,
+                    _ => a,
+                };
+                let b = match self.nodes[b as usize] {
+                    Node::Select(bc, _, y) if bc == c => y,
+                    _ => b,
+                };
+                if a == b {
+                    return a;
                 }
+                Node::Select(c, a, b)
             }
             Node::And(a, b) => match (self.boolean(a), self.boolean(b)) {
                 (Some(false), _) | (_, Some(false)) => return self.intern(Node::Bool(false), true),

@@ -498,7 +498,15 @@ fn ensure(
                     let Node::Select(_, a, bb) = *ir.graph.node(s) else {
                         return Err("a diamond member is not a select".into());
                     };
-                    let v = val[[a, bb][arm] as usize].ok_or("arm value not emitted")?;
+                    // A select of this group as an arm operand stands for its own arm.
+                    let mut x = [a, bb][arm];
+                    while let Node::Select(xc, xa, xb) = *ir.graph.node(x) {
+                        if xc != *c || !sels.contains(&x) {
+                            break;
+                        }
+                        x = [xa, xb][arm];
+                    }
+                    let v = val[x as usize].ok_or("arm value not emitted")?;
                     args.push(BlockArg::Value(v));
                 }
                 b.ins().jump(merge, &args);

@@ -80,74 +80,129 @@ const SPECIAL: [f64; 9] = [
     f64::INFINITY,
 ];
 
+/// Compiles `src`, runs the JIT kernel and the interpreter on the same 64 rows drawn from
+/// `seed`, and fails on the first differing bit.
+fn check(src: &str, seed: u64) -> Result<(), TestCaseError> {
+    let file = dem_grammar::parse(&src).map_err(|d| TestCaseError::fail(d.message))?;
+    let Some(dem_grammar::ast::Item::Law(l)) = file.items.into_iter().next() else {
+        return Err(TestCaseError::fail("not a law"));
+    };
+    // Laws the checker refuses (e.g. a comparison of truth values) are not the point here.
+    let checked = match check_law(&l) {
+        Ok(c) => c,
+        Err(d) => return Err(TestCaseError::fail(format!("{:?}", d[0].message))),
+    };
+    let ir = lower(&checked, Params::Block).map_err(|e| TestCaseError::fail(e.to_string()))?;
+    let compiled = jit::compile(&[&ir]).map_err(|e| TestCaseError::fail(e.to_string()))?;
+    let prog = Program::new(&ir);
+    let n = 64;
+    let mut s = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    let mut next = || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        s
+    };
+    let cols: Vec<Vec<f64>> = (0..ir.input_columns)
+        .map(|_| {
+            (0..n)
+                .map(|_| {
+                    let r = next();
+                    if r % 4 == 0 {
+                        SPECIAL[(r >> 8) as usize % SPECIAL.len()]
+                    } else {
+                        ((r >> 11) as f64 / (1u64 << 53) as f64) * 4.0 - 1.0
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let run = |kernel: Option<dem_runtime::law::ContactKernel>| -> Vec<Vec<f64>> {
+        let mut out = vec![vec![0.0; n]; ir.outputs.len()];
+        let ip: Vec<*const f64> = cols.iter().map(|c| c.as_ptr()).collect();
+        let op: Vec<*mut f64> = out.iter_mut().map(|c| c.as_mut_ptr()).collect();
+        let sp: Vec<*mut f64> = vec![];
+        let params = [0.0f64];
+        // SAFETY: columns of n values; no state; the law reads no parameters.
+        unsafe {
+            match kernel {
+                Some(k) => k(n, ip.as_ptr(), params.as_ptr(), sp.as_ptr(), op.as_ptr()),
+                None => dem_runtime::law::BatchLaw::eval(
+                    &prog,
+                    n,
+                    ip.as_ptr(),
+                    params.as_ptr(),
+                    sp.as_ptr(),
+                    op.as_ptr(),
+                ),
+            }
+        }
+        out
+    };
+    let a = run(Some(compiled.kernels[0]));
+    let b = run(None);
+    for c in 0..a.len() {
+        for k in 0..n {
+            let (x, y) = (a[c][k], b[c][k]);
+            prop_assert!(
+                x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan()),
+                "{src}\ncolumn {c} row {k}: jit {x} interp {y}"
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Cases per run: 200 by default; `DEM_FUZZ_CASES=N` for a longer campaign.
+fn cases() -> u32 {
+    std::env::var("DEM_FUZZ_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(200)
+}
+
+/// A fixed seed in CI so that a run is reproducible; `DEM_FUZZ_RANDOM=1` draws a fresh one.
+fn rng_seed() -> proptest::test_runner::RngSeed {
+    if std::env::var_os("DEM_FUZZ_RANDOM").is_some() {
+        proptest::test_runner::RngSeed::Random
+    } else {
+        proptest::test_runner::RngSeed::Fixed(0x5eed_d3a1)
+    }
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig {
+        cases: cases(),
+        rng_seed: rng_seed(),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn random_laws_compile_and_the_jit_equals_the_interpreter(src in law(), seed in 0u64..1000) {
-        let file = dem_grammar::parse(&src).map_err(|d| TestCaseError::fail(d.message))?;
-        let Some(dem_grammar::ast::Item::Law(l)) = file.items.into_iter().next() else {
-            return Err(TestCaseError::fail("not a law"));
-        };
-        // Laws the checker refuses (e.g. a comparison of truth values) are not the point here.
-        let checked = match check_law(&l) { Ok(c) => c, Err(d) => return Err(TestCaseError::fail(format!("{:?}", d[0].message))) };
-        let ir = lower(&checked, Params::Block).map_err(|e| TestCaseError::fail(e.to_string()))?;
-        let compiled = jit::compile(&[&ir]).map_err(|e| TestCaseError::fail(e.to_string()))?;
-        let prog = Program::new(&ir);
-        let n = 64;
-        let mut s = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        let mut next = || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            s
-        };
-        let cols: Vec<Vec<f64>> = (0..ir.input_columns)
-            .map(|_| {
-                (0..n)
-                    .map(|_| {
-                        let r = next();
-                        if r % 4 == 0 {
-                            SPECIAL[(r >> 8) as usize % SPECIAL.len()]
-                        } else {
-                            ((r >> 11) as f64 / (1u64 << 53) as f64) * 4.0 - 1.0
-                        }
-                    })
-                    .collect()
-            })
-            .collect();
-        let run = |kernel: Option<dem_runtime::law::ContactKernel>| -> Vec<Vec<f64>> {
-            let mut out = vec![vec![0.0; n]; ir.outputs.len()];
-            let ip: Vec<*const f64> = cols.iter().map(|c| c.as_ptr()).collect();
-            let op: Vec<*mut f64> = out.iter_mut().map(|c| c.as_mut_ptr()).collect();
-            let sp: Vec<*mut f64> = vec![];
-            let params = [0.0f64];
-            // SAFETY: columns of n values; no state; the law reads no parameters.
-            unsafe {
-                match kernel {
-                    Some(k) => k(n, ip.as_ptr(), params.as_ptr(), sp.as_ptr(), op.as_ptr()),
-                    None => dem_runtime::law::BatchLaw::eval(
-                        &prog,
-                        n,
-                        ip.as_ptr(),
-                        params.as_ptr(),
-                        sp.as_ptr(),
-                        op.as_ptr(),
-                    ),
-                }
-            }
-            out
-        };
-        let a = run(Some(compiled.kernels[0]));
-        let b = run(None);
-        for c in 0..a.len() {
-            for k in 0..n {
-                let (x, y) = (a[c][k], b[c][k]);
-                prop_assert!(
-                    x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan()),
-                    "{src}\ncolumn {c} row {k}: jit {x} interp {y}"
-                );
-            }
+        check(&src, seed)?;
+    }
+}
+
+/// Found by the fuzz in CI: an `if` nested in an arm of an `if` on the same condition made the
+/// inner select an arm operand of the outer one, and the branch emitter had no value for it.
+#[test]
+fn nested_if_on_the_same_condition() {
+    let src = "law fuzz for drag {\n    let t = reynolds\n    if porosity > 0.5 { t = sphericity }\n    drag_coefficient = t + sign(if reynolds < pi { if reynolds < pi { pow(porosity, -0.625) } else { sphericity } } else { max(porosity, sphericity) })\n}\n";
+    for seed in 0..8 {
+        if let Err(e) = check(src, seed) {
+            panic!("{e}");
         }
+    }
+}
+
+/// The minimal failing input the fuzz reported, kept verbatim.
+#[test]
+fn fuzz_regression_seed_696() {
+    let src = "law fuzz for drag {\n    let t = pow((if reynolds > 0.125 { sphericity } else { reynolds } * -0.375), min((porosity)^2, if pi < 0.375 { sphericity } else { porosity }))\n    if if clamp(porosity, sphericity, max(0.625, -0.875)) < (ln(porosity) * pow(-0.375, -0.375)) { if reynolds <= -0.125 { 2.125 } else { porosity } } else { (pi)^7 } > 0.5 { t = clamp(sign(clamp(reynolds, reynolds, sphericity)), min(0.375, porosity), pow(porosity, sphericity)) }\n    drag_coefficient = t + sign(if reynolds < pi { if reynolds < pi { pow(porosity, -0.625) } else { sphericity } } else { max(porosity, sphericity) })\n}\n";
+    if let Err(e) = check(src, 696) {
+        panic!("{e}");
     }
 }

@@ -20,6 +20,7 @@ pub mod descriptors;
 pub mod multisphere;
 pub mod numerics;
 pub mod polyhedron;
+pub mod polytope;
 pub mod superquadric;
 
 use crate::math::{Quat, Vec3};

@@ -1,0 +1,684 @@
+//! Convex polyhedra as contact bodies: planar faces, edges and their adjacency in the body
+//! frame, and the contact of a polyhedron with another polyhedron, a sphere or a plane.
+//!
+//! **Pairs: the separating-axis test.** Two convex polyhedra are disjoint exactly when some
+//! face normal of either, or the cross product of an edge of one with an edge of the other,
+//! separates them; when they overlap, the axis among these with the largest (least negative)
+//! separation gives the penetration depth and its normal (the minimum translational distance:
+//! the Minkowski difference is a polytope whose faces come from exactly those axes). Edge
+//! pairs that do not make a face of the Minkowski difference are skipped by the Gauss-map test
+//! of Gregorius (GDC 2013, "The separating axis test between convex polyhedra"): the arcs of
+//! the two edges' face normals (the second body's negated) must cross on the unit sphere.
+//!
+//! **The contact point.** For a face axis, the most anti-parallel face of the other body (the
+//! incident face) is clipped against the side planes of the reference face
+//! (Sutherland–Hodgman), and the contact point is the average of the clipped points that lie
+//! below the reference face, weighted by their depth and taken half way into the overlap. A
+//! flat face resting on another face then has its contact at the middle of the touching area
+//! (no spurious torque) and a tilted one at the side that presses deeper (the restoring
+//! torque). For an edge–edge axis the point is the middle of the two edges' closest points.
+//! One contact per pair keeps the engine's pair-keyed contact history unchanged; the normal
+//! law acts on the penetration depth (review eq. 14).
+//!
+//! **Spheres** (sphere particles, clump spheres) meet a polyhedron at the closest point of its
+//! surface to the centre (on a face the centre sees), or, with the centre inside, through the
+//! nearest face. **Planes** meet it at its vertices below the plane, averaged by depth as above.
+
+use super::SupportMap;
+use crate::math::{Quat, Vec3};
+
+/// A planar face: outward unit normal, offset (`normal · x = offset` on the face) and the
+/// vertex loop, counter-clockwise seen from outside.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PolyFace {
+    /// Outward unit normal.
+    pub normal: Vec3,
+    /// Distance of the face plane from the body origin along the normal, m.
+    pub offset: f64,
+    /// Vertex indices, counter-clockwise seen from outside.
+    pub vertices: Vec<u32>,
+}
+
+/// An edge between two faces: its end vertices and the faces on either side.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PolyEdge {
+    /// First vertex.
+    pub a: u32,
+    /// Second vertex.
+    pub b: u32,
+    /// The face that runs `a → b` in its loop.
+    pub left: u32,
+    /// The face that runs `b → a`.
+    pub right: u32,
+}
+
+/// A convex polyhedron prepared for contact detection, in its body frame (origin at the
+/// centroid, axes principal).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Polytope {
+    /// Vertices, m.
+    pub vertices: Vec<Vec3>,
+    /// Planar faces (coplanar hull triangles merged).
+    pub faces: Vec<PolyFace>,
+    /// Edges between faces of different planes.
+    pub edges: Vec<PolyEdge>,
+    /// Largest distance of a vertex from the origin, m.
+    pub bounding_radius: f64,
+    /// Smallest distance of a face plane from the origin, m.
+    pub inradius: f64,
+}
+
+/// Why a triangulated hull could not be turned into faces and edges.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("polyhedron topology: {0}")]
+pub struct TopologyError(String);
+
+impl Polytope {
+    /// Faces and edges of the closed, outward-oriented triangle surface `triangles` over
+    /// `vertices`; triangles in one plane (normals within 1e-9, offsets within 1e-9 of the
+    /// size) that share an edge become one face.
+    pub fn new(vertices: Vec<Vec3>, triangles: &[[usize; 3]]) -> Result<Polytope, TopologyError> {
+        let err = |m: &str| TopologyError(m.to_string());
+        let nv = vertices.len();
+        if triangles.len() < 4 || triangles.iter().flatten().any(|&v| v >= nv) {
+            return Err(err(
+                "fewer than four triangles or a vertex index out of range",
+            ));
+        }
+        let size = vertices.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        let plane = |t: &[usize; 3]| {
+            let [a, b, c] = t.map(|i| vertices[i]);
+            let n = (b - a).cross(c - a);
+            let n = n / n.norm();
+            (n, n.dot(a))
+        };
+        let planes: Vec<(Vec3, f64)> = triangles.iter().map(plane).collect();
+        // Directed edge → triangle that has it.
+        let mut owner = std::collections::HashMap::new();
+        for (t, tri) in triangles.iter().enumerate() {
+            for k in 0..3 {
+                if owner.insert((tri[k], tri[(k + 1) % 3]), t).is_some() {
+                    return Err(err("a directed edge appears twice (surface not closed)"));
+                }
+            }
+        }
+        // Union of coplanar neighbours.
+        let mut parent: Vec<usize> = (0..triangles.len()).collect();
+        fn find(p: &mut [usize], mut x: usize) -> usize {
+            while p[x] != x {
+                p[x] = p[p[x]];
+                x = p[x];
+            }
+            x
+        }
+        let same = |s: usize, t: usize| {
+            let (n1, o1) = planes[s];
+            let (n2, o2) = planes[t];
+            (n1 - n2).norm() < 1e-9 && (o1 - o2).abs() <= 1e-9 * size
+        };
+        for (t, tri) in triangles.iter().enumerate() {
+            for k in 0..3 {
+                let Some(&u) = owner.get(&(tri[(k + 1) % 3], tri[k])) else {
+                    return Err(err("an edge has no twin (surface not closed)"));
+                };
+                if same(t, u) {
+                    let (a, b) = (find(&mut parent, t), find(&mut parent, u));
+                    parent[a.max(b)] = a.min(b);
+                }
+            }
+        }
+        let mut face_of_root = vec![u32::MAX; triangles.len()];
+        let mut face_of = vec![0u32; triangles.len()];
+        let mut count = 0u32;
+        for t in 0..triangles.len() {
+            let r = find(&mut parent, t);
+            if face_of_root[r] == u32::MAX {
+                face_of_root[r] = count;
+                count += 1;
+            }
+            face_of[t] = face_of_root[r];
+        }
+        // Boundary loops: directed edges whose twin lies in another face.
+        let mut next: Vec<std::collections::HashMap<usize, usize>> =
+            vec![Default::default(); count as usize];
+        let mut area_normal = vec![Vec3::ZERO; count as usize];
+        let mut edges = Vec::new();
+        for (t, tri) in triangles.iter().enumerate() {
+            let f = face_of[t] as usize;
+            let [a, b, c] = tri.map(|i| vertices[i]);
+            area_normal[f] += (b - a).cross(c - a);
+            for k in 0..3 {
+                let (u, v) = (tri[k], tri[(k + 1) % 3]);
+                let g = face_of[owner[&(v, u)]];
+                if g as usize != f {
+                    next[f].insert(u, v);
+                    if u < v {
+                        edges.push(PolyEdge {
+                            a: u as u32,
+                            b: v as u32,
+                            left: f as u32,
+                            right: g,
+                        });
+                    }
+                }
+            }
+        }
+        let mut faces = Vec::with_capacity(count as usize);
+        for (f, nx) in next.iter().enumerate() {
+            let Some(&start) = nx.keys().min() else {
+                return Err(err("a face without boundary"));
+            };
+            let mut lp = vec![start as u32];
+            let mut v = start;
+            loop {
+                v = *nx
+                    .get(&v)
+                    .ok_or_else(|| err("a face boundary is not one loop"))?;
+                if v == start {
+                    break;
+                }
+                if lp.len() > nx.len() {
+                    return Err(err("a face boundary is not one loop"));
+                }
+                lp.push(v as u32);
+            }
+            if lp.len() != nx.len() {
+                return Err(err("a face boundary is not one loop"));
+            }
+            let n = area_normal[f] / area_normal[f].norm();
+            let offset = lp
+                .iter()
+                .map(|&i| n.dot(vertices[i as usize]))
+                .fold(f64::NEG_INFINITY, f64::max);
+            faces.push(PolyFace {
+                normal: n,
+                offset,
+                vertices: lp,
+            });
+        }
+        let inradius = faces.iter().map(|f| f.offset).fold(f64::INFINITY, f64::min);
+        if !(inradius > 0.0) {
+            return Err(err("the body origin is not inside the polyhedron"));
+        }
+        Ok(Polytope {
+            bounding_radius: size,
+            inradius,
+            vertices,
+            faces,
+            edges,
+        })
+    }
+
+    /// The polyhedron `poly` moved to its body frame: centroid at the origin, axes rotated by
+    /// `body_to_shape⁻¹`.
+    pub fn from_hull(
+        poly: &super::polyhedron::ConvexPolyhedron,
+        centroid: Vec3,
+        body_to_shape: Quat,
+    ) -> Result<Polytope, TopologyError> {
+        let v: Vec<Vec3> = poly
+            .vertices()
+            .iter()
+            .map(|p| body_to_shape.rotate_inv(*p - centroid))
+            .collect();
+        Polytope::new(v, poly.triangles())
+    }
+
+    /// Index and value of the vertex farthest along `d`.
+    #[inline]
+    fn support_index(&self, d: Vec3) -> (usize, f64) {
+        let mut best = (0, f64::NEG_INFINITY);
+        for (i, v) in self.vertices.iter().enumerate() {
+            let h = v.dot(d);
+            if h > best.1 {
+                best = (i, h);
+            }
+        }
+        best
+    }
+
+    /// Support function h(d) = max over vertices of v · d.
+    #[inline]
+    pub fn support_value(&self, d: Vec3) -> f64 {
+        self.support_index(d).1
+    }
+}
+
+impl SupportMap for Polytope {
+    fn support(&self, d: Vec3) -> Vec3 {
+        self.vertices[self.support_index(d).0]
+    }
+}
+
+/// A rotation as a row-major matrix (cheaper than quaternions when applied many times).
+#[derive(Debug, Clone, Copy)]
+struct Mat3([Vec3; 3]);
+
+impl Mat3 {
+    fn from_quat(q: Quat) -> Mat3 {
+        let m = q.to_matrix();
+        Mat3(m.map(Vec3::from_array))
+    }
+    #[inline]
+    fn mul(&self, v: Vec3) -> Vec3 {
+        Vec3::new(self.0[0].dot(v), self.0[1].dot(v), self.0[2].dot(v))
+    }
+    #[inline]
+    fn mul_t(&self, v: Vec3) -> Vec3 {
+        self.0[0] * v.x + self.0[1] * v.y + self.0[2] * v.z
+    }
+    /// selfᵀ · o.
+    fn t_mul(&self, o: &Mat3) -> Mat3 {
+        let c = |k: usize| Vec3::new(o.0[0].get(k), o.0[1].get(k), o.0[2].get(k));
+        let cols = [c(0), c(1), c(2)];
+        let r = |i: usize| {
+            let ri = Vec3::new(self.0[0].get(i), self.0[1].get(i), self.0[2].get(i));
+            Vec3::new(ri.dot(cols[0]), ri.dot(cols[1]), ri.dot(cols[2]))
+        };
+        Mat3([r(0), r(1), r(2)])
+    }
+}
+
+/// A polyhedral contact: overlap depth, unit normal from the first body towards the second,
+/// and the contact point, all in the world frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PolyContact {
+    /// Penetration depth, m (positive: overlap).
+    pub depth: f64,
+    /// Unit normal from the first body towards the second.
+    pub normal: Vec3,
+    /// Contact point, m.
+    pub point: Vec3,
+}
+
+/// Which axis gave the largest separation.
+#[derive(Debug, Clone, Copy)]
+enum Axis {
+    FaceA(usize),
+    FaceB(usize),
+    Edges(usize, usize, Vec3),
+}
+
+/// Relative tolerance by which an edge axis (or a face of the second body) must beat the best
+/// face of the first body to be chosen: nearly equal axes then resolve the same way every
+/// step instead of flickering (Gregorius 2013 does the same with an absolute slop).
+const AXIS_PREFERENCE: f64 = 0.02;
+
+/// Arcs a→b and c→d of great circles cross on the unit sphere (Gregorius 2013): c and d on
+/// opposite sides of the plane of a, b; a and b on opposite sides of that of c, d; and in the
+/// same hemisphere. `bxa` = b × a, `dxc` = d × c.
+#[inline]
+fn arcs_cross(a: Vec3, b: Vec3, bxa: Vec3, c: Vec3, d: Vec3, dxc: Vec3) -> bool {
+    let cba = c.dot(bxa);
+    let dba = d.dot(bxa);
+    let adc = a.dot(dxc);
+    let bdc = b.dot(dxc);
+    cba * dba < 0.0 && adc * bdc < 0.0 && cba * bdc > 0.0
+}
+
+/// Whether every edge pair is tested (no Gauss-map pruning): for tests of the pruning.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EdgePairs {
+    /// Only pairs that form a face of the Minkowski difference.
+    Pruned,
+    /// All pairs (slow; the reference for the pruned test).
+    All,
+}
+
+/// The contact of polyhedra `a` (centre `ca`, orientation `qa`) and `b`, or `Err(u)` with a
+/// world direction `u` that separates them. `warm` is a direction to try first (last step's
+/// normal or separating axis): if it separates the bodies the test ends there.
+#[allow(clippy::too_many_arguments)]
+pub fn poly_poly(
+    a: &Polytope,
+    ca: Vec3,
+    qa: Quat,
+    b: &Polytope,
+    cb: Vec3,
+    qb: Quat,
+    warm: Option<Vec3>,
+    edge_pairs: EdgePairs,
+) -> Result<PolyContact, Vec3> {
+    let ra = Mat3::from_quat(qa);
+    let rb = Mat3::from_quat(qb);
+    let d = cb - ca;
+    if let Some(u) = warm {
+        let gap = u.dot(d) - a.support_value(ra.mul_t(u)) - b.support_value(-rb.mul_t(u));
+        if gap > 0.0 {
+            return Err(u);
+        }
+    }
+    // Everything in a's frame: x_a = r · x_b + t.
+    let r = ra.t_mul(&rb);
+    let t = ra.mul_t(d);
+    let mut best_a = (f64::NEG_INFINITY, 0);
+    for (k, f) in a.faces.iter().enumerate() {
+        let nb = r.mul_t(f.normal);
+        let sep = -b.support_value(-nb) + f.normal.dot(t) - f.offset;
+        if sep > best_a.0 {
+            best_a = (sep, k);
+        }
+    }
+    if best_a.0 > 0.0 {
+        return Err(ra.mul(a.faces[best_a.1].normal));
+    }
+    let face_a = best_a.0;
+    let mut best = (face_a, Axis::FaceA(best_a.1));
+    let mut best_b = (f64::NEG_INFINITY, 0);
+    for (k, f) in b.faces.iter().enumerate() {
+        let n = r.mul(f.normal);
+        let sep = -a.support_value(-n) - n.dot(t) - f.offset;
+        if sep > best_b.0 {
+            best_b = (sep, k);
+        }
+    }
+    if best_b.0 > 0.0 {
+        return Err(-ra.mul(r.mul(b.faces[best_b.1].normal)));
+    }
+    if best_b.0 > face_a + AXIS_PREFERENCE * face_a.abs() {
+        best = (best_b.0, Axis::FaceB(best_b.1));
+    }
+    let face_best = best.0;
+    let mut best_e = (f64::NEG_INFINITY, 0, 0, Vec3::ZERO);
+    for (kb, eb) in b.edges.iter().enumerate() {
+        let (vb0, vb1) = (b.vertices[eb.a as usize], b.vertices[eb.b as usize]);
+        let pb = r.mul(vb0) + t;
+        let db = r.mul(vb1 - vb0);
+        // The second body's normals negated: the Gauss map of −b.
+        let c = -r.mul(b.faces[eb.left as usize].normal);
+        let dd = -r.mul(b.faces[eb.right as usize].normal);
+        let dxc = dd.cross(c);
+        for (ka, ea) in a.edges.iter().enumerate() {
+            let na = a.faces[ea.left as usize].normal;
+            let nb = a.faces[ea.right as usize].normal;
+            if edge_pairs == EdgePairs::Pruned && !arcs_cross(na, nb, nb.cross(na), c, dd, dxc) {
+                continue;
+            }
+            let pa = a.vertices[ea.a as usize];
+            let da = a.vertices[ea.b as usize] - pa;
+            let axis = da.cross(db);
+            let l2 = axis.norm2();
+            if l2 <= 1e-18 * da.norm2() * db.norm2() {
+                continue;
+            }
+            let mut axis = axis / l2.sqrt();
+            let sep = if edge_pairs == EdgePairs::All {
+                // Unpruned, the edges need not be the supporting features: measure the
+                // bodies along both orientations of the axis.
+                let along = |u: Vec3| -b.support_value(-r.mul_t(u)) + u.dot(t) - a.support_value(u);
+                let (s1, s2) = (along(axis), along(-axis));
+                if s2 > s1 {
+                    axis = -axis;
+                }
+                s1.max(s2)
+            } else {
+                if axis.dot(pa) < 0.0 {
+                    axis = -axis;
+                }
+                axis.dot(pb - pa)
+            };
+            if sep > best_e.0 {
+                best_e = (sep, ka, kb, axis);
+            }
+        }
+    }
+    if best_e.0 > 0.0 {
+        return Err(ra.mul(best_e.3));
+    }
+    if best_e.0 > face_best + AXIS_PREFERENCE * face_best.abs() {
+        best = (best_e.0, Axis::Edges(best_e.1, best_e.2, best_e.3));
+    }
+    let depth = -best.0;
+    let (normal, point) = match best.1 {
+        Axis::FaceA(k) => {
+            let f = &a.faces[k];
+            let nb = r.mul_t(f.normal);
+            let inc = incident(b, -nb);
+            let pts: Vec<Vec3> = inc
+                .iter()
+                .map(|&v| r.mul(b.vertices[v as usize]) + t)
+                .collect();
+            let lp: Vec<Vec3> = f.vertices.iter().map(|&v| a.vertices[v as usize]).collect();
+            let p = clip_point(&lp, f.normal, f.offset, &pts)
+                .unwrap_or_else(|| fallback_point(a, b, &r, t, f.normal));
+            (f.normal, p)
+        }
+        Axis::FaceB(k) => {
+            let f = &b.faces[k];
+            let n = r.mul(f.normal);
+            let off = f.offset + n.dot(t);
+            let inc = incident(a, -n);
+            let pts: Vec<Vec3> = inc.iter().map(|&v| a.vertices[v as usize]).collect();
+            let lp: Vec<Vec3> = f
+                .vertices
+                .iter()
+                .map(|&v| r.mul(b.vertices[v as usize]) + t)
+                .collect();
+            let p =
+                clip_point(&lp, n, off, &pts).unwrap_or_else(|| fallback_point(a, b, &r, t, -n));
+            (-n, p)
+        }
+        Axis::Edges(ka, kb, axis) => {
+            let ea = a.edges[ka];
+            let eb = b.edges[kb];
+            let pa = a.vertices[ea.a as usize];
+            let qa2 = a.vertices[ea.b as usize];
+            let pb = r.mul(b.vertices[eb.a as usize]) + t;
+            let qb2 = r.mul(b.vertices[eb.b as usize]) + t;
+            let (x, y) = segment_closest(pa, qa2, pb, qb2);
+            (axis, (x + y) * 0.5)
+        }
+    };
+    Ok(PolyContact {
+        depth,
+        normal: ra.mul(normal),
+        point: ca + ra.mul(point),
+    })
+}
+
+/// The vertex loop of the face of `p` most aligned with `n` (the incident face for a reference
+/// normal −n).
+fn incident(p: &Polytope, n: Vec3) -> &[u32] {
+    let mut best = (f64::NEG_INFINITY, 0);
+    for (k, f) in p.faces.iter().enumerate() {
+        let c = f.normal.dot(n);
+        if c > best.0 {
+            best = (c, k);
+        }
+    }
+    &p.faces[best.1].vertices
+}
+
+/// The depth-weighted contact point of the polygon `inc` clipped to the prism over the
+/// reference loop `lp` (normal `n`, plane `n · x = off`), half way into the overlap; `None`
+/// when nothing of it lies below the reference plane.
+fn clip_point(lp: &[Vec3], n: Vec3, off: f64, inc: &[Vec3]) -> Option<Vec3> {
+    let mut poly: Vec<Vec3> = inc.to_vec();
+    let mut out: Vec<Vec3> = Vec::with_capacity(inc.len() + lp.len());
+    for k in 0..lp.len() {
+        let p0 = lp[k];
+        let p1 = lp[(k + 1) % lp.len()];
+        let s = (p1 - p0).cross(n);
+        let h = s.dot(p0);
+        out.clear();
+        for i in 0..poly.len() {
+            let x = poly[i];
+            let y = poly[(i + 1) % poly.len()];
+            let (dx, dy) = (s.dot(x) - h, s.dot(y) - h);
+            if dx <= 0.0 {
+                out.push(x);
+            }
+            if (dx <= 0.0) != (dy <= 0.0) {
+                let w = dx / (dx - dy);
+                out.push(x + (y - x) * w);
+            }
+        }
+        std::mem::swap(&mut poly, &mut out);
+        if poly.is_empty() {
+            return None;
+        }
+    }
+    let (mut sw, mut sp) = (0.0, Vec3::ZERO);
+    for &x in &poly {
+        let depth = off - n.dot(x);
+        if depth > 0.0 {
+            sw += depth;
+            sp += (x + n * (0.5 * depth)) * depth;
+        }
+    }
+    (sw > 0.0).then(|| sp / sw)
+}
+
+/// Half way between the deepest points of the two bodies along `n` (a's frame): the contact
+/// point when clipping leaves nothing (a grazing, numerically degenerate touch).
+fn fallback_point(a: &Polytope, b: &Polytope, r: &Mat3, t: Vec3, n: Vec3) -> Vec3 {
+    let pa = a.vertices[a.support_index(n).0];
+    let pb = r.mul(b.vertices[b.support_index(-r.mul_t(n)).0]) + t;
+    (pa + pb) * 0.5
+}
+
+/// Closest points of segments p0–p1 and q0–q1.
+pub fn segment_closest(p0: Vec3, p1: Vec3, q0: Vec3, q1: Vec3) -> (Vec3, Vec3) {
+    let d1 = p1 - p0;
+    let d2 = q1 - q0;
+    let r = p0 - q0;
+    let a = d1.norm2();
+    let e = d2.norm2();
+    let f = d2.dot(r);
+    let c = d1.dot(r);
+    let b = d1.dot(d2);
+    let denom = a * e - b * b;
+    let mut s = if denom > 1e-300 {
+        ((b * f - c * e) / denom).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let mut u = if e > 0.0 { (b * s + f) / e } else { 0.0 };
+    if u < 0.0 {
+        u = 0.0;
+        s = if a > 0.0 {
+            (-c / a).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+    } else if u > 1.0 {
+        u = 1.0;
+        s = if a > 0.0 {
+            ((b - c) / a).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+    }
+    (p0 + d1 * s, q0 + d2 * u)
+}
+
+/// Closest point to `x` of the convex polygon `lp` (normal `n`, counter-clockwise about it).
+fn polygon_closest(lp: &[u32], verts: &[Vec3], n: Vec3, x: Vec3, sep: f64) -> Vec3 {
+    let q = x - n * sep;
+    let mut inside = true;
+    for k in 0..lp.len() {
+        let p0 = verts[lp[k] as usize];
+        let p1 = verts[lp[(k + 1) % lp.len()] as usize];
+        if (p1 - p0).cross(n).dot(q - p0) > 0.0 {
+            inside = false;
+            break;
+        }
+    }
+    if inside {
+        return q;
+    }
+    let mut best = (f64::INFINITY, q);
+    for k in 0..lp.len() {
+        let p0 = verts[lp[k] as usize];
+        let p1 = verts[lp[(k + 1) % lp.len()] as usize];
+        let e = p1 - p0;
+        let w = ((x - p0).dot(e) / e.norm2()).clamp(0.0, 1.0);
+        let c = p0 + e * w;
+        let d2 = (x - c).norm2();
+        if d2 < best.0 {
+            best = (d2, c);
+        }
+    }
+    best.1
+}
+
+/// The contact of polyhedron `a` (centre `ca`, orientation `qa`) with the sphere of centre
+/// `x` and radius `radius`, if they overlap. The normal points from the polyhedron to the
+/// sphere.
+pub fn poly_sphere(a: &Polytope, ca: Vec3, qa: Quat, x: Vec3, radius: f64) -> Option<PolyContact> {
+    let c = qa.rotate_inv(x - ca);
+    let mut best = (f64::NEG_INFINITY, 0);
+    for (k, f) in a.faces.iter().enumerate() {
+        let s = f.normal.dot(c) - f.offset;
+        if s > best.0 {
+            best = (s, k);
+        }
+    }
+    if best.0 >= radius {
+        return None;
+    }
+    let (n, dist, q) = if best.0 <= 0.0 {
+        let n = a.faces[best.1].normal;
+        (n, best.0, c - n * best.0)
+    } else {
+        // Outside: the closest point lies on a face the centre sees.
+        let mut cl = (f64::INFINITY, c);
+        for f in &a.faces {
+            let s = f.normal.dot(c) - f.offset;
+            if s > 0.0 {
+                let p = polygon_closest(&f.vertices, &a.vertices, f.normal, c, s);
+                let d2 = (c - p).norm2();
+                if d2 < cl.0 {
+                    cl = (d2, p);
+                }
+            }
+        }
+        let dist = cl.0.sqrt();
+        if dist >= radius {
+            return None;
+        }
+        if dist <= 0.0 {
+            return Some(PolyContact {
+                depth: radius,
+                normal: qa.rotate(a.faces[best.1].normal),
+                point: x,
+            });
+        }
+        ((c - cl.1) / dist, dist, cl.1)
+    };
+    let point = (q + c - n * radius) * 0.5;
+    Some(PolyContact {
+        depth: radius - dist,
+        normal: qa.rotate(n),
+        point: ca + qa.rotate(point),
+    })
+}
+
+/// The contact of polyhedron `a` with the plane through `point` of unit normal `normal`
+/// (pointing to the side the body belongs to), if a vertex lies below it. The point is the
+/// depth-weighted average of the vertices below the plane, half way into the overlap.
+pub fn poly_plane(
+    a: &Polytope,
+    ca: Vec3,
+    qa: Quat,
+    point: Vec3,
+    normal: Vec3,
+) -> Option<PolyContact> {
+    let nb = qa.rotate_inv(normal);
+    let h0 = normal.dot(ca - point);
+    let mut deepest = 0.0f64;
+    let (mut sw, mut sp) = (0.0, Vec3::ZERO);
+    for v in &a.vertices {
+        let depth = -(nb.dot(*v) + h0);
+        if depth > 0.0 {
+            deepest = deepest.max(depth);
+            sw += depth;
+            sp += (*v + nb * (0.5 * depth)) * depth;
+        }
+    }
+    (sw > 0.0).then(|| PolyContact {
+        depth: deepest,
+        normal: -normal,
+        point: ca + qa.rotate(sp / sw),
+    })
+}
