@@ -136,6 +136,33 @@ fn a_broken_case_is_not_planned() {
     assert_eq!(out.status.code(), Some(1));
 }
 
+/// A polyhedron case plans with the separating-axis kernel and the vertex–plane wall kernel,
+/// and its probe runs (the engine builds and steps polyhedra).
+#[test]
+fn polyhedra_get_their_kernels() {
+    let src = case("2 us")
+        .replace(
+            "shape bead = sphere { radius = 1 mm }",
+            "shape bead = polyhedron { vertices = [(-1, -1, -1) mm, (1, -1, -1) mm, (-1, 1, -1) mm, (1, 1, -1) mm, (-1, -1, 1) mm, (1, -1, 1) mm, (-1, 1, 1) mm, (1, 1, 1) mm] }",
+        )
+        .replace(
+            "spacing = 2.2 mm, count = 200",
+            "spacing = 4.5 mm, count = 20",
+        );
+    let (code, v, _) = plan_json(&src, "poly", &[]);
+    assert_eq!(code, Some(0), "{v}");
+    let k = v["shape_pairs"][0]["kernel"].as_str().expect("kernel");
+    assert!(
+        k.starts_with("polyhedron–polyhedron: separating-axis test"),
+        "{k}"
+    );
+    assert!(v["shape_pairs"][1]["kernel"]
+        .as_str()
+        .expect("kernel")
+        .starts_with("polyhedron–plane: exact"));
+    assert!(v["probe"]["steps"].as_u64().unwrap_or(0) > 0, "{v}");
+}
+
 /// An ellipsoid case: the plan names the exact-surface kernels; a superquadric beyond the
 /// tested range (aspect 6, blockiness 10) draws W0308 on the shape's name, and a drum too
 /// tight for the tangent-plane cylinder contact W0309 on the wall's.

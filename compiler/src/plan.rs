@@ -377,6 +377,21 @@ pub fn pair_kernel(a: &str, b: &str) -> String {
                  from the Gaussian curvatures (capped at the bounding radius){spheres}"
             )
         }
+        ("polyhedron", "polyhedron") => "polyhedron–polyhedron: separating-axis test on the \
+             face normals and the edge pairs that form Minkowski faces (Gauss-map pruning), \
+             warm-started from the last step's axis; one contact point from clipping the \
+             incident face; penetration-depth normal law (review eq. 14), Hertz radius the \
+             volume-equivalent radius"
+            .into(),
+        ("polyhedron", y) | (y, "polyhedron") if sphere_like(y) => format!(
+            "polyhedron–{y}: closest point of the polyhedron's faces to the sphere centre \
+             (exact){}",
+            if y == "sphere" {
+                ""
+            } else {
+                "; a clump through its spheres"
+            }
+        ),
         (x, y) => format!("none in this build: {x}–{y} contact detection is not implemented"),
     }
 }
@@ -396,6 +411,12 @@ pub fn wall_kernel(shape: &str, wall: &str) -> String {
             "{shape}–cylinder: through the tangent plane at the particle's radial direction \
              (error about L²/(2R) for a particle of size L in a cylinder of radius R)"
         ),
+        ("polyhedron", "plane" | "box") => "polyhedron–plane: exact, the vertices below the \
+             plane, contact point their depth-weighted mean"
+            .into(),
+        ("polyhedron", "cylinder") => "polyhedron–cylinder: through the tangent plane at the \
+             particle's radial direction (error about L²/(2R))"
+            .into(),
         (s, w) => format!("none in this build: {s}–{w} contact detection is not implemented"),
     }
 }

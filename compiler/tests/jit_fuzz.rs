@@ -83,7 +83,7 @@ const SPECIAL: [f64; 9] = [
 /// Compiles `src`, runs the JIT kernel and the interpreter on the same 64 rows drawn from
 /// `seed`, and fails on the first differing bit.
 fn check(src: &str, seed: u64) -> Result<(), TestCaseError> {
-    let file = dem_grammar::parse(&src).map_err(|d| TestCaseError::fail(d.message))?;
+    let file = dem_grammar::parse(src).map_err(|d| TestCaseError::fail(d.message))?;
     let Some(dem_grammar::ast::Item::Law(l)) = file.items.into_iter().next() else {
         return Err(TestCaseError::fail("not a law"));
     };

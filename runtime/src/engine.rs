@@ -419,7 +419,18 @@ impl Simulation {
             })
             .collect::<Result<_, _>>()?;
 
-        let any_exact = shapes.iter().any(|s| s.exact.is_some());
+        let any_exact = shapes.iter().any(|s| s.has_surface());
+        let smooth = shapes.iter().find(|s| s.exact.is_some());
+        let poly = shapes.iter().find(|s| s.poly.is_some());
+        if let (Some(a), Some(b)) = (smooth, poly) {
+            return Err(RuntimeError::Unsupported(format!(
+                "shape `{}` (ellipsoid or superquadric) and shape `{}` (polyhedron) in one \
+                 scene: the contact of a smooth surface with a polyhedron is not supported yet \
+                 (each meets spheres, clumps and its own kind); run one of them as \
+                 clump_of(shape, spheres = N)",
+                a.name, b.name
+            )));
+        }
         let mut walls = WallState::box_faces(&scene.domain);
         let box_walls = walls.len();
         for w in &scene.walls {
@@ -431,9 +442,10 @@ impl Simulation {
                 .find(|w| matches!(w.geom, crate::walls::WallGeom::Mesh { .. }))
             {
                 return Err(RuntimeError::Unsupported(format!(
-                    "mesh wall `{}` with ellipsoid or superquadric particles: contact of an exact \
-                     surface with a triangle mesh is not supported yet (planes, boxes and \
-                     cylinders are); run the particles as clump_of(shape, spheres = N)",
+                    "mesh wall `{}` with ellipsoid, superquadric or polyhedron particles: \
+                     contact of such a surface with a triangle mesh is not supported yet \
+                     (planes, boxes and cylinders are); run the particles as \
+                     clump_of(shape, spheres = N)",
                     w.name
                 )));
             }
@@ -872,7 +884,7 @@ impl Simulation {
         if self.single_radius_build != Some(now) {
             let r = self.spheres.radius.first().copied();
             let same = r.is_some_and(|r| self.spheres.radius.iter().all(|&x| x == r));
-            let exact = self.shapes.iter().any(|s| s.exact.is_some());
+            let exact = self.shapes.iter().any(|s| s.has_surface());
             self.single_radius = r.filter(|_| same && !exact && self.single_radius_allowed);
             self.single_radius_build = Some(now);
         }
@@ -913,7 +925,7 @@ impl Simulation {
             .map(|l| l.state_columns())
             .max()
             .unwrap_or(0) as u64;
-        let exact = if self.shapes.iter().any(|s| s.exact.is_some()) {
+        let exact = if self.shapes.iter().any(|s| s.has_surface()) {
             2 * size_of::<ContactGeom>() as u64
         } else {
             0

@@ -31,6 +31,7 @@
 
 use crate::contact::{Bodies, ContactGeom, PairProps};
 use crate::geometry::contact_sq::{self, ContactGeometry, Convex, Placed, WorldEllipsoid};
+use crate::geometry::polytope::{self, EdgePairs, PolyContact, Polytope};
 use crate::geometry::superquadric::Superquadric;
 use crate::grid::PeriodicBox;
 use crate::math::{Quat, Vec3};
@@ -64,83 +65,183 @@ pub struct Exact<'a> {
     pub quat: &'a [Quat],
 }
 
+/// The surface of one body of a contact.
+#[derive(Debug, Clone, Copy)]
+enum Surface<'s> {
+    /// A sphere (of a sphere particle or a clump) or an ellipsoid or superquadric.
+    Smooth(Superquadric),
+    /// A convex polyhedron.
+    Poly(&'s Polytope),
+}
+
 /// One body of a contact: its surface, centre and orientation in space.
 #[derive(Debug, Clone, Copy)]
-struct Body {
-    sq: Superquadric,
+struct Body<'s> {
+    surf: Surface<'s>,
     center: Vec3,
     orientation: Quat,
-    /// Largest radius of curvature used for the Hertz radius, m.
+    /// Largest radius of curvature used for the Hertz radius (for a polyhedron, the radius
+    /// of the sphere of its volume), m.
     cap: f64,
-    /// Size the overlap ratio is taken against (smallest semi-axis or radius), m.
+    /// Size the overlap ratio is taken against (smallest semi-axis, inradius or radius), m.
     size: f64,
+    /// Whether the body is a plain sphere (radius `size`).
+    sphere: bool,
 }
 
 impl<'a> Exact<'a> {
     /// The view of `shapes` for particles of the given shapes and orientations; `None` when
-    /// no shape has an exact surface (the force evaluation then takes no exact branch).
+    /// no shape has a surface of its own (the force evaluation then takes no exact branch).
     pub fn new(shapes: &'a [ShapeInfo], shape: &'a [u32], quat: &'a [Quat]) -> Option<Exact<'a>> {
-        shapes.iter().any(|s| s.exact.is_some()).then_some(Exact {
+        shapes.iter().any(|s| s.has_surface()).then_some(Exact {
             shapes,
             shape,
             quat,
         })
     }
 
-    /// The shape of sphere `s`'s particle, if it has an exact surface.
+    /// The shape of sphere `s`'s particle, if it has a surface of its own.
     #[inline]
     pub fn surface_of(&self, sph: &Spheres, s: usize) -> Option<&ShapeInfo> {
         let p = sph.owner[s] as usize;
         self.shapes
             .get(*self.shape.get(p)? as usize)
-            .filter(|sh| sh.exact.is_some())
+            .filter(|sh| sh.has_surface())
     }
 
-    /// Whether sphere `s` stands for an exact surface.
+    /// Whether sphere `s` stands for a surface of its own (exact or polyhedral).
     #[inline]
     pub fn is_exact(&self, sph: &Spheres, s: usize) -> bool {
         self.surface_of(sph, s).is_some()
     }
 
     /// Sphere `s` as a body centred at `center`.
-    fn body(&self, sph: &Spheres, s: usize, center: Vec3) -> Body {
-        match self.surface_of(sph, s).and_then(|sh| Some((sh, sh.exact?))) {
-            Some((sh, sq)) => Body {
-                sq,
-                center,
-                orientation: self.quat[sph.owner[s] as usize],
-                cap: sh.bounding_radius,
-                size: sh.min_radius(),
-            },
-            None => {
-                let r = sph.radius[s];
-                Body {
-                    sq: Superquadric {
-                        semi_axes: Vec3::new(r, r, r),
-                        n1: 2.0,
-                        n2: 2.0,
-                    },
+    fn body(&self, sph: &Spheres, s: usize, center: Vec3) -> Body<'a> {
+        let orientation = self.quat[sph.owner[s] as usize];
+        if self.surface_of(sph, s).is_some() {
+            let sh: &'a ShapeInfo = &self.shapes[self.shape[sph.owner[s] as usize] as usize];
+            if let Some(sq) = sh.exact {
+                return Body {
+                    surf: Surface::Smooth(sq),
                     center,
-                    orientation: Quat::IDENTITY,
-                    cap: r,
-                    size: r,
-                }
+                    orientation,
+                    cap: sh.bounding_radius,
+                    size: sh.min_radius(),
+                    sphere: false,
+                };
             }
+            if let Some(p) = &sh.poly {
+                return Body {
+                    surf: Surface::Poly(p),
+                    center,
+                    orientation,
+                    cap: sh.volume_radius(),
+                    size: p.inradius,
+                    sphere: false,
+                };
+            }
+        }
+        let r = sph.radius[s];
+        Body {
+            surf: Surface::Smooth(Superquadric {
+                semi_axes: Vec3::new(r, r, r),
+                n1: 2.0,
+                n2: 2.0,
+            }),
+            center,
+            orientation: Quat::IDENTITY,
+            cap: r,
+            size: r,
+            sphere: true,
         }
     }
 }
 
-impl Body {
-    fn placed(&self) -> Placed<'_> {
+impl Body<'_> {
+    fn placed<'q>(&self, sq: &'q Superquadric) -> Placed<'q> {
         Placed {
-            shape: &self.sq,
+            shape: sq,
             position: self.center,
             orientation: self.orientation,
         }
     }
 
-    fn world(&self) -> WorldEllipsoid {
-        WorldEllipsoid::new(self.sq.semi_axes, self.center, self.orientation)
+    fn world(&self, sq: &Superquadric) -> WorldEllipsoid {
+        WorldEllipsoid::new(sq.semi_axes, self.center, self.orientation)
+    }
+}
+
+/// The contact of two smooth bodies (spheres, ellipsoids, superquadrics): ellipsoids (spheres
+/// included) through their world shape matrices, the rest through the superquadric formulas
+/// in the body frame.
+fn smooth_pair(
+    ba: &Body,
+    sa: &Superquadric,
+    bb: &Body,
+    sb: &Superquadric,
+    u0: Vec3,
+    warm: bool,
+) -> Result<ContactGeometry, Vec3> {
+    let scale = ba.cap + bb.cap;
+    match (sa.is_ellipsoid(), sb.is_ellipsoid()) {
+        (true, true) => solve(&ba.world(sa), &bb.world(sb), u0, warm, scale),
+        (true, false) => solve(&ba.world(sa), &bb.placed(sb), u0, warm, scale),
+        (false, true) => solve(&ba.placed(sa), &bb.world(sb), u0, warm, scale),
+        (false, false) => solve(&ba.placed(sa), &bb.placed(sb), u0, warm, scale),
+    }
+}
+
+/// A polyhedral contact as the smooth methods report one (radii of curvature: the caps).
+fn as_geometry(c: PolyContact, ra: f64, rb: f64) -> ContactGeometry {
+    ContactGeometry {
+        distance: -c.depth,
+        normal: c.normal,
+        point: c.point,
+        witness_a: c.point,
+        witness_b: c.point,
+        radius_a: ra,
+        radius_b: rb,
+        iterations: 0,
+        converged: true,
+    }
+}
+
+/// The contact of a pair with at least one polyhedron; the other body is a polyhedron or a
+/// plain sphere (a scene that mixes polyhedra with ellipsoids or superquadrics is refused when
+/// the simulation is built).
+fn poly_pair(ba: &Body, bb: &Body, warm: Option<Vec3>, u0: Vec3) -> Result<ContactGeometry, Vec3> {
+    match (ba.surf, bb.surf) {
+        (Surface::Poly(pa), Surface::Poly(pb)) => polytope::poly_poly(
+            pa,
+            ba.center,
+            ba.orientation,
+            pb,
+            bb.center,
+            bb.orientation,
+            warm,
+            EdgePairs::Pruned,
+        )
+        .map(|c| as_geometry(c, ba.cap, bb.cap)),
+        (Surface::Poly(pa), Surface::Smooth(_)) if bb.sphere => {
+            polytope::poly_sphere(pa, ba.center, ba.orientation, bb.center, bb.size)
+                .map(|c| as_geometry(c, ba.cap, bb.cap))
+                .ok_or(u0)
+        }
+        (Surface::Smooth(_), Surface::Poly(pb)) if ba.sphere => {
+            polytope::poly_sphere(pb, bb.center, bb.orientation, ba.center, ba.size)
+                .map(|c| {
+                    as_geometry(
+                        PolyContact {
+                            normal: -c.normal,
+                            ..c
+                        },
+                        ba.cap,
+                        bb.cap,
+                    )
+                })
+                .ok_or(u0)
+        }
+        _ => Err(u0),
     }
 }
 
@@ -197,14 +298,11 @@ pub fn pair(
     };
     let warm = (warm.norm2() > 0.5).then_some(warm);
     let u0 = warm.unwrap_or(centre_line);
-    let scale = ba.cap + bb.cap;
-    // Ellipsoids (spheres included) through their world shape matrices, the rest through
-    // the superquadric formulas in the body frame.
-    let found = match (ba.sq.is_ellipsoid(), bb.sq.is_ellipsoid()) {
-        (true, true) => solve(&ba.world(), &bb.world(), u0, warm.is_some(), scale),
-        (true, false) => solve(&ba.world(), &bb.placed(), u0, warm.is_some(), scale),
-        (false, true) => solve(&ba.placed(), &bb.world(), u0, warm.is_some(), scale),
-        (false, false) => solve(&ba.placed(), &bb.placed(), u0, warm.is_some(), scale),
+    let found = match (ba.surf, bb.surf) {
+        (Surface::Smooth(sa), Surface::Smooth(sb)) => {
+            smooth_pair(&ba, &sa, &bb, &sb, u0, warm.is_some())
+        }
+        _ => poly_pair(&ba, &bb, warm, u0),
     };
     let c = match found {
         Ok(c) => c,
@@ -287,15 +385,24 @@ pub fn wall(
     let x = sph.pos[s];
     let (point, normal) = wall_plane(&wall.geom, x)?;
     let body = ex.body(sph, s, x);
-    let c = contact_sq::plane_contact(&body.placed(), point, normal);
-    if c.distance >= 0.0 {
-        return None;
-    }
-    let overlap = -c.distance;
+    let (overlap, c_point, radius) = match body.surf {
+        Surface::Smooth(sq) => {
+            let c = contact_sq::plane_contact(&body.placed(&sq), point, normal);
+            if c.distance >= 0.0 {
+                return None;
+            }
+            (-c.distance, c.point, c.radius_b.min(body.cap))
+        }
+        Surface::Poly(p) => {
+            let c = polytope::poly_plane(p, x, body.orientation, point, normal)?;
+            (c.depth, c.point, body.cap)
+        }
+    };
+
     let pi = sph.owner[s] as usize;
-    let lever_a = c.point - (x - sph.offset[s]);
+    let lever_a = c_point - (x - sph.offset[s]);
     let (vel, omega) = (b.vel, b.omega);
-    let v_rel = vel[pi] + omega[pi].cross(lever_a) - wall.velocity_at(c.point);
+    let v_rel = vel[pi] + omega[pi].cross(lever_a) - wall.velocity_at(c_point);
     let vn = v_rel.dot(normal);
     Some(ContactGeom {
         key: crate::contact::wall_key(w, s as u32, 0),
@@ -308,7 +415,7 @@ pub fn wall(
         normal,
         tangential_velocity: v_rel - normal * vn,
         relative_angular_velocity: omega[pi] - wall.angular_velocity(),
-        reduced_radius: c.radius_b.min(body.cap),
+        reduced_radius: radius,
         reduced_mass: b.mass[pi],
         young_eff: props.young_eff,
         shear_eff: props.shear_eff,

@@ -8,9 +8,11 @@
 //! principal frame of its shape (found with nalgebra's symmetric eigen-decomposition).
 
 use crate::error::RuntimeError;
+use crate::geometry::polytope::Polytope;
 use crate::geometry::superquadric::Superquadric;
 use crate::math::{Quat, Vec3};
 use crate::scene::{Shape, ShapeKind};
+use std::sync::Arc;
 
 /// Volume moments of a body (unit density) about the origin of the shape frame.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -306,6 +308,9 @@ pub struct ShapeInfo {
     /// shape frame: its axes are principal). Such a particle has one collision sphere, its
     /// bounding sphere, which only the broad phase sees; contacts use this surface.
     pub exact: Option<Superquadric>,
+    /// The faces and edges of a convex polyhedron, in the body frame (centroid at the origin,
+    /// principal axes). Like an exact surface, its one collision sphere is the bounding sphere.
+    pub poly: Option<Arc<Polytope>>,
 }
 
 /// Grid resolution of the numerical union integration (cells along the longest side).
@@ -329,23 +334,19 @@ impl ShapeInfo {
                 sq.map_err(|e| RuntimeError::InvalidScene(format!("shape `{}`: {e}", shape.name)))?;
             return Ok(ShapeInfo::superquadric(&shape.name, sq));
         }
+        if let ShapeKind::Polyhedron { vertices } = &shape.kind {
+            return ShapeInfo::polyhedron(&shape.name, vertices);
+        }
         let spheres: Vec<(Vec3, f64)> = match &shape.kind {
             ShapeKind::Sphere { radius } => vec![(Vec3::ZERO, *radius)],
             ShapeKind::Clump { spheres } => spheres
                 .iter()
                 .map(|s| (Vec3::from_array(s.center), s.radius))
                 .collect(),
-            other => {
-                let kind = match other {
-                    ShapeKind::Polyhedron { .. } => {
-                        "polyhedron (its geometry and mass properties exist, its contact \
-                         detection does not yet; use clump_of(shape, spheres = N) to run it \
-                         as a multi-sphere stand-in)"
-                    }
-                    _ => "clump_of (the compiler expands it before the engine sees it)",
-                };
+            _ => {
                 return Err(RuntimeError::Unsupported(format!(
-                    "shape `{}`: shape kind {kind} is not supported by the engine",
+                    "shape `{}`: shape kind clump_of is expanded by the compiler before the \
+                     engine sees it",
                     shape.name
                 )));
             }
@@ -394,6 +395,7 @@ impl ShapeInfo {
             bounding_radius,
             isotropic,
             exact: None,
+            poly: None,
         })
     }
 
@@ -413,7 +415,58 @@ impl ShapeInfo {
             bounding_radius,
             isotropic,
             exact: Some(sq),
+            poly: None,
         }
+    }
+
+    /// A convex polyhedron: the hull of `vertices`, its mass properties from the triangulated
+    /// surface, the body frame at the centroid along the principal axes, one collision sphere
+    /// (the bounding sphere) for the broad phase.
+    pub fn polyhedron(name: &str, vertices: &[[f64; 3]]) -> Result<ShapeInfo, RuntimeError> {
+        use crate::geometry::polyhedron::ConvexPolyhedron;
+        let bad = |e: String| RuntimeError::InvalidScene(format!("shape `{name}`: {e}"));
+        let pts: Vec<Vec3> = vertices.iter().map(|v| Vec3::from_array(*v)).collect();
+        let hull = ConvexPolyhedron::from_points(&pts).map_err(|e| bad(e.to_string()))?;
+        let mp = hull.mass_properties();
+        let inertia = mp.principal_inertia;
+        let isotropic = (inertia.max_elem() - inertia.min_elem()) <= 1e-9 * inertia.max_elem();
+        // Every frame is principal for an isotropic body (a cube, a regular solid): keep the
+        // shape's own axes rather than the eigen-solver's arbitrary ones.
+        let body_to_shape = if isotropic {
+            Quat::IDENTITY
+        } else {
+            mp.body_to_shape
+        };
+        let poly = Polytope::from_hull(&hull, mp.centroid, body_to_shape)
+            .map_err(|e| bad(e.to_string()))?;
+        let bounding_radius = poly.bounding_radius;
+        Ok(ShapeInfo {
+            name: name.to_string(),
+            volume: mp.volume,
+            com: mp.centroid,
+            principal_inertia: if isotropic {
+                Vec3::new(1.0, 1.0, 1.0) * ((inertia.x + inertia.y + inertia.z) / 3.0)
+            } else {
+                inertia
+            },
+            body_to_shape,
+            spheres: vec![(Vec3::ZERO, bounding_radius)],
+            bounding_radius,
+            isotropic,
+            exact: None,
+            poly: Some(Arc::new(poly)),
+        })
+    }
+
+    /// Whether the particle collides through a surface of its own (ellipsoid, superquadric,
+    /// polyhedron) rather than through its spheres.
+    pub fn has_surface(&self) -> bool {
+        self.exact.is_some() || self.poly.is_some()
+    }
+
+    /// Radius of the sphere of the same volume, m (the Hertz radius a polyhedron presents).
+    pub fn volume_radius(&self) -> f64 {
+        (3.0 * self.volume / (4.0 * std::f64::consts::PI)).cbrt()
     }
 
     /// A shape no particle group uses: kept so that shape indices stay valid, never
@@ -429,6 +482,7 @@ impl ShapeInfo {
             bounding_radius: 0.0,
             isotropic: true,
             exact: None,
+            poly: None,
         }
     }
 
@@ -437,6 +491,9 @@ impl ShapeInfo {
     pub fn min_radius(&self) -> f64 {
         if let Some(sq) = &self.exact {
             return sq.semi_axes.min_elem();
+        }
+        if let Some(p) = &self.poly {
+            return p.inradius;
         }
         self.spheres
             .iter()

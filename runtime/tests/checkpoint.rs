@@ -495,6 +495,13 @@ fn an_unwritable_record_path_is_a_clear_error() {
 /// A pile of ellipsoids and spheres: exact-surface contacts, warm-started from the last
 /// step's normals.
 fn ellipsoid_pile() -> Scene {
+    pile(ShapeKind::Ellipsoid {
+        semi_axes: [2e-3, 1e-3, 0.8e-3],
+    })
+}
+
+/// Spheres and grains of `kind` poured into a narrow column.
+fn pile(kind: ShapeKind) -> Scene {
     let mut sc = scene(
         vec![material("m", 2500.0, 5e6, 0.3)],
         1e-3,
@@ -508,9 +515,7 @@ fn ellipsoid_pile() -> Scene {
     sc.domain.walls = Some(0);
     sc.shapes.push(Shape {
         name: "grain".into(),
-        kind: ShapeKind::Ellipsoid {
-            semi_axes: [2e-3, 1e-3, 0.8e-3],
-        },
+        kind,
     });
     for (k, shape) in [(0usize, 1usize), (1, 0)] {
         let mut g = lattice_group(
@@ -563,6 +568,47 @@ fn ellipsoids_resume_bit_for_bit() {
         b.step().unwrap();
     }
     let ckpt = dir.join("e.ckpt");
+    b.write_checkpoint(&ckpt).unwrap();
+    drop(b);
+    let mut c = Simulation::resume(&sc, law(), dt, Path::new("."), &ckpt).unwrap();
+    for _ in 3777..6000 {
+        c.step().unwrap();
+    }
+    assert_eq!(state(&a), state(&c));
+}
+
+/// Polyhedra (irregular 10-vertex hulls) resume bit for bit: their separating-axis warm
+/// starts go through the same pair-keyed, checkpointed store as the ellipsoids'.
+#[test]
+fn polyhedra_resume_bit_for_bit() {
+    let vertices = vec![
+        [1.9e-3, 0.1e-3, 0.0],
+        [-1.7e-3, 0.2e-3, 0.1e-3],
+        [0.2e-3, 1.1e-3, 0.3e-3],
+        [0.1e-3, -1.0e-3, -0.2e-3],
+        [0.3e-3, 0.1e-3, 0.9e-3],
+        [-0.2e-3, 0.0, -0.8e-3],
+        [1.0e-3, 0.7e-3, -0.5e-3],
+        [-1.0e-3, -0.6e-3, 0.5e-3],
+        [0.9e-3, -0.6e-3, 0.6e-3],
+        [-0.8e-3, 0.7e-3, -0.6e-3],
+    ];
+    let sc = pile(ShapeKind::Polyhedron { vertices });
+    let law = || vec![hertz_mindlin(0.5, 0.5)];
+    let dt = 2e-6;
+    let mut a = Simulation::new(&sc, law(), dt, Path::new(".")).unwrap();
+    let mut touched = 0;
+    for _ in 0..6000 {
+        a.step().unwrap();
+        touched += a.stats().contacts;
+    }
+    assert!(touched > 300, "pair contacts over the run: {touched}");
+    let dir = scratch("poly-resume");
+    let mut b = Simulation::new(&sc, law(), dt, Path::new(".")).unwrap();
+    for _ in 0..3777 {
+        b.step().unwrap();
+    }
+    let ckpt = dir.join("p.ckpt");
     b.write_checkpoint(&ckpt).unwrap();
     drop(b);
     let mut c = Simulation::resume(&sc, law(), dt, Path::new("."), &ckpt).unwrap();

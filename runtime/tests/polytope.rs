@@ -171,7 +171,7 @@ fn gauss_map_pruning_loses_no_axis() {
             .collect();
         shapes.push(body(&pts));
     }
-    let mut quat = |rng: &mut Rng| {
+    let quat = |rng: &mut Rng| {
         let v = Vec3::new(
             rng.uniform(-3.0, 3.0),
             rng.uniform(-3.0, 3.0),
@@ -180,7 +180,7 @@ fn gauss_map_pruning_loses_no_axis() {
         Quat::from_rotation_vector(v)
     };
     let (mut overlaps, mut apart) = (0, 0);
-    for k in 0..600 {
+    for k in 0..3000 {
         let a = &shapes[k % shapes.len()];
         let b = &shapes[(k / shapes.len()) % shapes.len()];
         let qa = quat(&mut rng);

@@ -130,13 +130,13 @@ impl Polytope {
         let mut face_of_root = vec![u32::MAX; triangles.len()];
         let mut face_of = vec![0u32; triangles.len()];
         let mut count = 0u32;
-        for t in 0..triangles.len() {
+        for (t, face) in face_of.iter_mut().enumerate() {
             let r = find(&mut parent, t);
             if face_of_root[r] == u32::MAX {
                 face_of_root[r] = count;
                 count += 1;
             }
-            face_of[t] = face_of_root[r];
+            *face = face_of_root[r];
         }
         // Boundary loops: directed edges whose twin lies in another face.
         let mut next: Vec<std::collections::HashMap<usize, usize>> =
@@ -197,7 +197,7 @@ impl Polytope {
             });
         }
         let inradius = faces.iter().map(|f| f.offset).fold(f64::INFINITY, f64::min);
-        if !(inradius > 0.0) {
+        if inradius.is_nan() || inradius <= 0.0 {
             return Err(err("the body origin is not inside the polyhedron"));
         }
         Ok(Polytope {
@@ -291,6 +291,10 @@ pub struct PolyContact {
     pub point: Vec3,
 }
 
+/// Largest vertex count for which edges are pruned by the face-plane marks (one bit per
+/// face of the other body, at most 64 faces).
+const MASK_VERTS: usize = 64;
+
 /// Which axis gave the largest separation.
 #[derive(Debug, Clone, Copy)]
 enum Axis {
@@ -355,12 +359,12 @@ pub fn poly_poly(
     for (k, f) in a.faces.iter().enumerate() {
         let nb = r.mul_t(f.normal);
         let sep = -b.support_value(-nb) + f.normal.dot(t) - f.offset;
+        if sep > 0.0 {
+            return Err(ra.mul(f.normal));
+        }
         if sep > best_a.0 {
             best_a = (sep, k);
         }
-    }
-    if best_a.0 > 0.0 {
-        return Err(ra.mul(a.faces[best_a.1].normal));
     }
     let face_a = best_a.0;
     let mut best = (face_a, Axis::FaceA(best_a.1));
@@ -368,19 +372,58 @@ pub fn poly_poly(
     for (k, f) in b.faces.iter().enumerate() {
         let n = r.mul(f.normal);
         let sep = -a.support_value(-n) - n.dot(t) - f.offset;
+        if sep > 0.0 {
+            return Err(-ra.mul(n));
+        }
         if sep > best_b.0 {
             best_b = (sep, k);
         }
-    }
-    if best_b.0 > 0.0 {
-        return Err(-ra.mul(r.mul(b.faces[best_b.1].normal)));
     }
     if best_b.0 > face_a + AXIS_PREFERENCE * face_a.abs() {
         best = (best_b.0, Axis::FaceB(best_b.1));
     }
     let face_best = best.0;
+    // Edge pruning by face planes. An edge pair's axis u with separation s has witness points
+    // p_b = p_a + s·u, so the edge of b passes within |s| of every face plane of a through
+    // p_a's edge (and the same for a's edge against b's planes). An edge both of whose end
+    // points lie farther than T outside one face plane of the other body therefore has
+    // s < −T or s > T. With T at least the best face depth (no axis with s < −T can win)
+    // and at least the largest separation the bodies can have (s ≤ |d| − r_a − r_b, the
+    // inscribed radii), no winning or separating axis is lost. Marks per vertex: the faces
+    // it is beyond.
+    let depth_bound = (-face_a.max(best_b.0)).max(d.norm() - a.inradius - b.inradius);
+    let prune = edge_pairs == EdgePairs::Pruned;
+    let mut beyond_a = [0u64; MASK_VERTS];
+    let mut beyond_b = [0u64; MASK_VERTS];
+    let mask_a = prune && a.vertices.len() <= MASK_VERTS && b.faces.len() <= 64;
+    let mask_b = prune && b.vertices.len() <= MASK_VERTS && a.faces.len() <= 64;
+    if mask_a {
+        for (k, f) in b.faces.iter().enumerate() {
+            let n = r.mul(f.normal);
+            let lim = depth_bound + n.dot(t) + f.offset;
+            for (v, m) in a.vertices.iter().zip(beyond_a.iter_mut()) {
+                if n.dot(*v) > lim {
+                    *m |= 1 << k;
+                }
+            }
+        }
+    }
+    if mask_b {
+        for (k, f) in a.faces.iter().enumerate() {
+            let nb = r.mul_t(f.normal);
+            let lim = depth_bound - f.normal.dot(t) + f.offset;
+            for (v, m) in b.vertices.iter().zip(beyond_b.iter_mut()) {
+                if nb.dot(*v) > lim {
+                    *m |= 1 << k;
+                }
+            }
+        }
+    }
     let mut best_e = (f64::NEG_INFINITY, 0, 0, Vec3::ZERO);
     for (kb, eb) in b.edges.iter().enumerate() {
+        if mask_b && beyond_b[eb.a as usize] & beyond_b[eb.b as usize] != 0 {
+            continue;
+        }
         let (vb0, vb1) = (b.vertices[eb.a as usize], b.vertices[eb.b as usize]);
         let pb = r.mul(vb0) + t;
         let db = r.mul(vb1 - vb0);
@@ -389,6 +432,9 @@ pub fn poly_poly(
         let dd = -r.mul(b.faces[eb.right as usize].normal);
         let dxc = dd.cross(c);
         for (ka, ea) in a.edges.iter().enumerate() {
+            if mask_a && beyond_a[ea.a as usize] & beyond_a[ea.b as usize] != 0 {
+                continue;
+            }
             let na = a.faces[ea.left as usize].normal;
             let nb = a.faces[ea.right as usize].normal;
             if edge_pairs == EdgePairs::Pruned && !arcs_cross(na, nb, nb.cross(na), c, dd, dxc) {
@@ -417,47 +463,49 @@ pub fn poly_poly(
                 }
                 axis.dot(pb - pa)
             };
+            if sep > 0.0 {
+                return Err(ra.mul(axis));
+            }
             if sep > best_e.0 {
                 best_e = (sep, ka, kb, axis);
             }
         }
-    }
-    if best_e.0 > 0.0 {
-        return Err(ra.mul(best_e.3));
     }
     if best_e.0 > face_best + AXIS_PREFERENCE * face_best.abs() {
         best = (best_e.0, Axis::Edges(best_e.1, best_e.2, best_e.3));
     }
     let depth = -best.0;
     let (normal, point) = match best.1 {
-        Axis::FaceA(k) => {
+        Axis::FaceA(k) => SCRATCH.with_borrow_mut(|sc| {
             let f = &a.faces[k];
             let nb = r.mul_t(f.normal);
             let inc = incident(b, -nb);
-            let pts: Vec<Vec3> = inc
-                .iter()
-                .map(|&v| r.mul(b.vertices[v as usize]) + t)
-                .collect();
-            let lp: Vec<Vec3> = f.vertices.iter().map(|&v| a.vertices[v as usize]).collect();
-            let p = clip_point(&lp, f.normal, f.offset, &pts)
+            sc.inc.clear();
+            sc.inc
+                .extend(inc.iter().map(|&v| r.mul(b.vertices[v as usize]) + t));
+            sc.reference.clear();
+            sc.reference
+                .extend(f.vertices.iter().map(|&v| a.vertices[v as usize]));
+            let p = clip_point(sc, f.normal, f.offset)
                 .unwrap_or_else(|| fallback_point(a, b, &r, t, f.normal));
             (f.normal, p)
-        }
-        Axis::FaceB(k) => {
+        }),
+        Axis::FaceB(k) => SCRATCH.with_borrow_mut(|sc| {
             let f = &b.faces[k];
             let n = r.mul(f.normal);
             let off = f.offset + n.dot(t);
             let inc = incident(a, -n);
-            let pts: Vec<Vec3> = inc.iter().map(|&v| a.vertices[v as usize]).collect();
-            let lp: Vec<Vec3> = f
-                .vertices
-                .iter()
-                .map(|&v| r.mul(b.vertices[v as usize]) + t)
-                .collect();
-            let p =
-                clip_point(&lp, n, off, &pts).unwrap_or_else(|| fallback_point(a, b, &r, t, -n));
+            sc.inc.clear();
+            sc.inc.extend(inc.iter().map(|&v| a.vertices[v as usize]));
+            sc.reference.clear();
+            sc.reference.extend(
+                f.vertices
+                    .iter()
+                    .map(|&v| r.mul(b.vertices[v as usize]) + t),
+            );
+            let p = clip_point(sc, n, off).unwrap_or_else(|| fallback_point(a, b, &r, t, -n));
             (-n, p)
-        }
+        }),
         Axis::Edges(ka, kb, axis) => {
             let ea = a.edges[ka];
             let eb = b.edges[kb];
@@ -489,12 +537,27 @@ fn incident(p: &Polytope, n: Vec3) -> &[u32] {
     &p.faces[best.1].vertices
 }
 
-/// The depth-weighted contact point of the polygon `inc` clipped to the prism over the
-/// reference loop `lp` (normal `n`, plane `n · x = off`), half way into the overlap; `None`
-/// when nothing of it lies below the reference plane.
-fn clip_point(lp: &[Vec3], n: Vec3, off: f64, inc: &[Vec3]) -> Option<Vec3> {
-    let mut poly: Vec<Vec3> = inc.to_vec();
-    let mut out: Vec<Vec3> = Vec::with_capacity(inc.len() + lp.len());
+/// Polygons of the clipping, kept per thread so that a contact allocates nothing.
+#[derive(Default)]
+struct Scratch {
+    inc: Vec<Vec3>,
+    reference: Vec<Vec3>,
+    out: Vec<Vec3>,
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
+}
+
+/// The depth-weighted contact point of the polygon `sc.inc` clipped to the prism over the
+/// reference loop `sc.reference` (normal `n`, plane `n · x = off`), half way into the
+/// overlap; `None` when nothing of it lies below the reference plane.
+fn clip_point(sc: &mut Scratch, n: Vec3, off: f64) -> Option<Vec3> {
+    let Scratch {
+        inc: poly,
+        reference: lp,
+        out,
+    } = sc;
     for k in 0..lp.len() {
         let p0 = lp[k];
         let p1 = lp[(k + 1) % lp.len()];
@@ -513,13 +576,13 @@ fn clip_point(lp: &[Vec3], n: Vec3, off: f64, inc: &[Vec3]) -> Option<Vec3> {
                 out.push(x + (y - x) * w);
             }
         }
-        std::mem::swap(&mut poly, &mut out);
+        std::mem::swap(poly, out);
         if poly.is_empty() {
             return None;
         }
     }
     let (mut sw, mut sp) = (0.0, Vec3::ZERO);
-    for &x in &poly {
+    for &x in poly.iter() {
         let depth = off - n.dot(x);
         if depth > 0.0 {
             sw += depth;
