@@ -135,7 +135,7 @@ impl<'a> Exact<'a> {
                     surf: Surface::Poly(p),
                     center,
                     orientation,
-                    cap: sh.volume_radius(),
+                    cap: p.volume_radius,
                     size: p.inradius,
                     sphere: false,
                 };

@@ -122,7 +122,8 @@ fn pvd_text(entries: &[(f64, String)]) -> String {
 
 impl VtkSeries {
     /// A series writing `PREFIX_NNNNNN.vtu` and `PREFIX.pvd` (and `PREFIX_walls_NNNNNN.vtp`,
-    /// `PREFIX_walls.pvd` when there are walls) under the output folder.
+    /// `PREFIX_walls.pvd` when there are walls, and `PREFIX_shapes_NNNNNN.vtp`,
+    /// `PREFIX_shapes.pvd` with the faces of polyhedron particles) under the output folder.
     pub fn new(prefix: &str) -> VtkSeries {
         VtkSeries {
             prefix: prefix.to_string(),
@@ -179,6 +180,23 @@ impl VtkSeries {
         write_atomic(&self.pvd_path(dir), pvd_text(&self.frames).as_bytes())?;
         if self.frames.len() == 1 {
             files += 1;
+        }
+        if shapes.iter().any(|sh| sh.poly.is_some()) {
+            // One surface file per frame, its series listing the same times.
+            let sname = format!("{stem}_shapes_{:06}.vtp", self.frames.len() - 1);
+            write_atomic(
+                &full.with_file_name(&sname),
+                polyhedra_vtp_text(p, shapes).as_bytes(),
+            )?;
+            let series: Vec<(f64, String)> = self
+                .frames
+                .iter()
+                .enumerate()
+                .map(|(k, (t, _))| (*t, format!("{stem}_shapes_{k:06}.vtp")))
+                .collect();
+            let spvd = full.with_file_name(format!("{stem}_shapes.pvd"));
+            write_atomic(&spvd, pvd_text(&series).as_bytes())?;
+            files += if self.frames.len() == 1 { 2 } else { 1 };
         }
         if !walls.walls.is_empty() {
             if self.walls_version != Some(walls.version) || self.wall_files == 0 {
@@ -369,6 +387,70 @@ pub fn walls_vtp_text(view: &WallsView<'_>) -> String {
         let ids: Vec<String> = polys[i].iter().map(|k| k.to_string()).collect();
         t.push_str(&ids.join(" "));
     });
+    push_array(&mut t, "Int64", "offsets", 1, nc, |t, i| {
+        let _ = write!(t, "{}", offsets[i]);
+    });
+    t.push_str("</Polys>\n</Piece>\n</PolyData>\n</VTKFile>\n");
+    t
+}
+
+/// The surfaces of the polyhedron particles as VTK XML polydata: one polygon per face, in
+/// world coordinates, with the particle's id and group per face (ParaView shows the real
+/// shapes; the `.vtu` frame has their centres and orientations).
+pub fn polyhedra_vtp_text(p: &Particles, shapes: &[ShapeInfo]) -> String {
+    let mut points: Vec<Vec3> = Vec::new();
+    let mut polys: Vec<(usize, &[u32])> = Vec::new();
+    let mut owner: Vec<usize> = Vec::new();
+    for o in 0..p.len() {
+        let Some(poly) = shapes[p.shape[o] as usize].poly.as_deref() else {
+            continue;
+        };
+        let first = points.len();
+        points.extend(
+            poly.vertices
+                .iter()
+                .map(|v| p.pos[o] + p.quat[o].rotate(*v)),
+        );
+        for f in &poly.faces {
+            polys.push((first, &f.vertices));
+            owner.push(o);
+        }
+    }
+    let np = points.len();
+    let nc = polys.len();
+    let mut t = String::with_capacity(256 + np * 60 + nc * 40);
+    let _ = writeln!(
+        t,
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n<PolyData>\n<Piece NumberOfPoints=\"{np}\" NumberOfVerts=\"0\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"{nc}\">"
+    );
+    t.push_str("<CellData Scalars=\"id\">\n");
+    push_array(&mut t, "Int64", "id", 1, nc, |t, i| {
+        let _ = write!(t, "{}", p.id[owner[i]]);
+    });
+    push_array(&mut t, "Int32", "group", 1, nc, |t, i| {
+        let _ = write!(t, "{}", p.group[owner[i]]);
+    });
+    t.push_str("</CellData>\n<Points>\n");
+    push_array(&mut t, "Float64", "position", 3, np, |t, i| {
+        let v = points[i];
+        let _ = write!(t, "{} {} {}", v.x, v.y, v.z);
+    });
+    t.push_str("</Points>\n<Polys>\n");
+    push_array(&mut t, "Int64", "connectivity", 1, nc, |t, i| {
+        let (first, lp) = polys[i];
+        for (k, v) in lp.iter().enumerate() {
+            if k > 0 {
+                t.push(' ');
+            }
+            let _ = write!(t, "{}", first + *v as usize);
+        }
+    });
+    let mut offsets = Vec::with_capacity(nc);
+    let mut end = 0;
+    for (_, lp) in &polys {
+        end += lp.len();
+        offsets.push(end);
+    }
     push_array(&mut t, "Int64", "offsets", 1, nc, |t, i| {
         let _ = write!(t, "{}", offsets[i]);
     });

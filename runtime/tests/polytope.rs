@@ -49,6 +49,8 @@ fn cube_and_icosahedron_have_their_faces_and_edges() {
     assert_eq!((c.vertices.len(), c.faces.len(), c.edges.len()), (8, 6, 12));
     assert!((c.inradius - 0.5).abs() < 1e-14);
     assert!((c.bounding_radius - 0.75f64.sqrt()).abs() < 1e-14);
+    // Unit cube: the sphere of volume 1 has radius (3/4π)^⅓.
+    assert!((c.volume_radius - (0.75 / std::f64::consts::PI).cbrt()).abs() < 1e-14);
     for f in &c.faces {
         assert_eq!(f.vertices.len(), 4);
     }

@@ -286,3 +286,62 @@ fn ellipsoid_frames_carry_semi_axes_and_blockiness() {
     assert!(text.contains("0.002 0.001 0.001"), "semi-axes written");
     assert!(text.contains("4 3"), "blockiness written");
 }
+
+/// Polyhedra: besides the frame of centres, each frame writes the particles' faces as
+/// polydata in world coordinates (`PREFIX_shapes_NNNNNN.vtp` and its `.pvd`); the VTK reader
+/// loads them with one polygon per face and the particle id per polygon.
+#[test]
+fn polyhedron_surfaces_load_in_the_vtk_reader() {
+    let py = python_with_vtk();
+    let dir = scratch("vtk-polyhedra");
+    let mut sc = scene(vec![material("m", 2500.0, 5e6, 0.3)], 1e-3, &[[0, 0]], 0.02);
+    sc.gravity = [0.0, 0.0, -9.81];
+    sc.domain.walls = Some(0);
+    let h = 1e-3;
+    let mut vertices = vec![];
+    for k in 0..8 {
+        let s = |b: usize| if k >> b & 1 == 1 { h } else { -h };
+        vertices.push([s(0), 1.5 * s(1), 2.0 * s(2)]);
+    }
+    sc.shapes.push(Shape {
+        name: "brick".into(),
+        kind: ShapeKind::Polyhedron { vertices },
+    });
+    let region = Aabb {
+        min: [-0.015, -0.015, -0.015],
+        max: [0.015, 0.015, 0.015],
+    };
+    let mut bricks = lattice_group(1, 0, region, 6e-3, 3e-3, 5);
+    bricks.name = "bricks".into();
+    bricks.orientation = OrientationInit::Random { seed: 2 };
+    sc.groups.push(bricks);
+    sc.schedule.end_time = 2e-4;
+    sc.schedule.outputs = vec![Output {
+        every: 1e-4,
+        kind: OutputKind::Vtk {
+            path: "vtk/p".into(),
+        },
+    }];
+    let mut sim =
+        Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-5, Path::new(".")).unwrap();
+    sim.run_schedule(
+        &RunOptions {
+            out_dir: dir.clone(),
+            threads: 1,
+            ..Default::default()
+        },
+        &mut |_| {},
+    )
+    .unwrap();
+    let (ok, items, err) = check(&py, &[dir.join("vtk/p_shapes.pvd")]);
+    assert!(ok, "the VTK reader rejected the output:\n{err}");
+    assert_eq!(items.len(), 3, "{items:?}");
+    for f in &items {
+        assert_eq!(f["points"], 5 * 8, "{f}");
+        assert_eq!(f["cells"], 5 * 6, "{f}");
+        assert_eq!(f["cell_arrays"]["id"], 1, "{f}");
+    }
+    // Six quadrilaterals per brick (the hull's triangles merged into faces).
+    let text = std::fs::read_to_string(dir.join("vtk/p_shapes_000000.vtp")).unwrap();
+    assert!(text.contains("NumberOfPolys=\"30\""), "{}", &text[..300]);
+}

@@ -66,6 +66,8 @@ pub struct Polytope {
     pub bounding_radius: f64,
     /// Smallest distance of a face plane from the origin, m.
     pub inradius: f64,
+    /// Radius of the sphere of the same volume, m (the Hertz radius the engine gives it).
+    pub volume_radius: f64,
 }
 
 /// Why a triangulated hull could not be turned into faces and edges.
@@ -197,12 +199,22 @@ impl Polytope {
             });
         }
         let inradius = faces.iter().map(|f| f.offset).fold(f64::INFINITY, f64::min);
+        // Volume by the divergence theorem: tetrahedra from the origin to the triangles.
+        let volume: f64 = triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| vertices[i]);
+                a.dot(b.cross(c)) / 6.0
+            })
+            .sum();
+        let volume_radius = (3.0 * volume / (4.0 * std::f64::consts::PI)).cbrt();
         if inradius.is_nan() || inradius <= 0.0 {
             return Err(err("the body origin is not inside the polyhedron"));
         }
         Ok(Polytope {
             bounding_radius: size,
             inradius,
+            volume_radius,
             vertices,
             faces,
             edges,
@@ -320,7 +332,7 @@ fn arcs_cross(a: Vec3, b: Vec3, bxa: Vec3, c: Vec3, d: Vec3, dxc: Vec3) -> bool 
     cba * dba < 0.0 && adc * bdc < 0.0 && cba * bdc > 0.0
 }
 
-/// Whether every edge pair is tested (no Gauss-map pruning): for tests of the pruning.
+/// Whether every face and edge pair is tested (no culling or pruning): for tests of them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum EdgePairs {
     /// Only pairs that form a face of the Minkowski difference.
@@ -355,100 +367,210 @@ pub fn poly_poly(
     // Everything in a's frame: x_a = r · x_b + t.
     let r = ra.t_mul(&rb);
     let t = ra.mul_t(d);
-    let mut best_a = (f64::NEG_INFINITY, 0);
-    for (k, f) in a.faces.iter().enumerate() {
-        let nb = r.mul_t(f.normal);
-        let sep = -b.support_value(-nb) + f.normal.dot(t) - f.offset;
-        if sep > 0.0 {
-            return Err(ra.mul(f.normal));
+    let found = SCRATCH.with_borrow_mut(|sc| sat(sc, a, b, &r, t, edge_pairs));
+    match found {
+        Ok((depth, normal, point)) => Ok(PolyContact {
+            depth,
+            normal: ra.mul(normal),
+            point: ca + ra.mul(point),
+        }),
+        Err(u) => Err(ra.mul(u)),
+    }
+}
+
+/// Index of the largest value (0 for none).
+fn argmax(values: impl Iterator<Item = f64>) -> usize {
+    let mut best = (0, f64::NEG_INFINITY);
+    for (k, v) in values.enumerate() {
+        if v > best.1 {
+            best = (k, v);
         }
-        if sep > best_a.0 {
-            best_a = (sep, k);
+    }
+    best.0
+}
+
+/// Sets bit k of `marks[i]` for each vertex i of `verts` farther than `lim` outside plane k
+/// (index, normal, offset) of `planes`.
+fn mark_beyond(
+    marks: &mut [u64; MASK_VERTS],
+    verts: &[Vec3],
+    planes: impl Iterator<Item = (usize, Vec3, f64)>,
+    lim: f64,
+) {
+    for (k, n, off) in planes {
+        for (v, m) in verts.iter().zip(marks.iter_mut()) {
+            if n.dot(*v) - off > lim {
+                *m |= 1 << k;
+            }
+        }
+    }
+}
+
+/// The separating-axis test in a's frame (b's points x ↦ r·x + t): depth, normal and point,
+/// or a separating direction, both in a's frame.
+fn sat(
+    sc: &mut Scratch,
+    a: &Polytope,
+    b: &Polytope,
+    r: &Mat3,
+    t: Vec3,
+    edge_pairs: EdgePairs,
+) -> Result<(f64, Vec3, Vec3), Vec3> {
+    let prune = edge_pairs == EdgePairs::Pruned;
+    // b's vertices and face normals in a's frame, once per pair.
+    sc.vb.clear();
+    sc.vb.extend(b.vertices.iter().map(|v| r.mul(*v) + t));
+    sc.nb.clear();
+    sc.nb.extend(b.faces.iter().map(|f| r.mul(f.normal)));
+    let (vb, nb) = (&sc.vb, &sc.nb);
+    // Edge pruning by face planes. An edge pair's axis u with separation s has witness points
+    // p_b = p_a + s·u with p_a in a, so p_b lies within |s| of every face plane of a (and
+    // likewise p_a of b's planes). An edge both of whose end points lie farther than T outside
+    // one face plane of the other body therefore has |s| > T. With T at least the best face
+    // depth (no axis with s < −T can win) and at least the largest separation the bodies can
+    // have (s ≤ |d| − r_a − r_b, the inscribed radii), no winning or separating axis is lost.
+    // The marks (per vertex, the faces it is beyond) are taken after the face tests.
+    let s_bound = t.norm() - a.inradius - b.inradius;
+    let mask_a = prune && a.vertices.len() <= MASK_VERTS && b.faces.len() <= 64;
+    let mask_b = prune && b.vertices.len() <= MASK_VERTS && a.faces.len() <= 64;
+    let mut beyond_a = [0u64; MASK_VERTS];
+    let mut beyond_b = [0u64; MASK_VERTS];
+    // Face culling: b contains the ball of its inradius about its centre t, so the
+    // separation of a's face f is at most n_f · t − offset_f − r_b; a face whose bound is
+    // below the best separation found cannot win (and likewise for b's faces against a's
+    // centre, the origin). The face with the largest bound goes first.
+    // (The unpruned reference mode tests every face.)
+    let bound_a = |f: &PolyFace| {
+        if prune {
+            f.normal.dot(t) - f.offset - b.inradius
+        } else {
+            f64::INFINITY
+        }
+    };
+    let bound_b = |k: usize, f: &PolyFace| {
+        if prune {
+            -(f.offset + nb[k].dot(t)) - a.inradius
+        } else {
+            f64::INFINITY
+        }
+    };
+    let first_a = argmax(a.faces.iter().map(bound_a));
+    let first_b = argmax(b.faces.iter().enumerate().map(|(k, f)| bound_b(k, f)));
+    // Faces whose full test ran (bit 63 also for any beyond it): the marks below come from
+    // their planes only, which face the other body (the others mark few vertices).
+    let (mut visited_a, mut visited_b) = (0u64, 0u64);
+    let mut best_a = (f64::NEG_INFINITY, 0);
+    let order_a = std::iter::once(first_a).chain((0..a.faces.len()).filter(|&k| k != first_a));
+    for k in order_a {
+        let f = &a.faces[k];
+        if bound_a(f) <= best_a.0 {
+            continue;
+        }
+        visited_a |= 1 << k.min(63);
+        let mut lo = f64::INFINITY;
+        for v in vb.iter() {
+            let h = f.normal.dot(*v) - f.offset;
+            if h < lo {
+                lo = h;
+            }
+        }
+        if lo > 0.0 {
+            return Err(f.normal);
+        }
+        if lo > best_a.0 {
+            best_a = (lo, k);
+        }
+    }
+    let mut best_b = (f64::NEG_INFINITY, 0);
+    let order_b = std::iter::once(first_b).chain((0..b.faces.len()).filter(|&k| k != first_b));
+    for k in order_b {
+        let f = &b.faces[k];
+        if bound_b(k, f) <= best_a.0.max(best_b.0) {
+            continue;
+        }
+        let n = nb[k];
+        let off = f.offset + n.dot(t);
+        visited_b |= 1 << k.min(63);
+        let mut lo = f64::INFINITY;
+        for v in a.vertices.iter() {
+            let h = n.dot(*v) - off;
+            if h < lo {
+                lo = h;
+            }
+        }
+        if lo > 0.0 {
+            return Err(-n);
+        }
+        if lo > best_b.0 {
+            best_b = (lo, k);
         }
     }
     let face_a = best_a.0;
     let mut best = (face_a, Axis::FaceA(best_a.1));
-    let mut best_b = (f64::NEG_INFINITY, 0);
-    for (k, f) in b.faces.iter().enumerate() {
-        let n = r.mul(f.normal);
-        let sep = -a.support_value(-n) - n.dot(t) - f.offset;
-        if sep > 0.0 {
-            return Err(-ra.mul(n));
-        }
-        if sep > best_b.0 {
-            best_b = (sep, k);
-        }
-    }
     if best_b.0 > face_a + AXIS_PREFERENCE * face_a.abs() {
         best = (best_b.0, Axis::FaceB(best_b.1));
     }
     let face_best = best.0;
-    // Edge pruning by face planes. An edge pair's axis u with separation s has witness points
-    // p_b = p_a + s·u, so the edge of b passes within |s| of every face plane of a through
-    // p_a's edge (and the same for a's edge against b's planes). An edge both of whose end
-    // points lie farther than T outside one face plane of the other body therefore has
-    // s < −T or s > T. With T at least the best face depth (no axis with s < −T can win)
-    // and at least the largest separation the bodies can have (s ≤ |d| − r_a − r_b, the
-    // inscribed radii), no winning or separating axis is lost. Marks per vertex: the faces
-    // it is beyond.
-    let depth_bound = (-face_a.max(best_b.0)).max(d.norm() - a.inradius - b.inradius);
-    let prune = edge_pairs == EdgePairs::Pruned;
-    let mut beyond_a = [0u64; MASK_VERTS];
-    let mut beyond_b = [0u64; MASK_VERTS];
-    let mask_a = prune && a.vertices.len() <= MASK_VERTS && b.faces.len() <= 64;
-    let mask_b = prune && b.vertices.len() <= MASK_VERTS && a.faces.len() <= 64;
+    let lim = s_bound.max(-face_a.max(best_b.0));
     if mask_a {
-        for (k, f) in b.faces.iter().enumerate() {
-            let n = r.mul(f.normal);
-            let lim = depth_bound + n.dot(t) + f.offset;
-            for (v, m) in a.vertices.iter().zip(beyond_a.iter_mut()) {
-                if n.dot(*v) > lim {
-                    *m |= 1 << k;
-                }
-            }
-        }
+        let planes = (0..b.faces.len())
+            .filter(|&k| visited_b >> k & 1 == 1)
+            .map(|k| (k, nb[k], b.faces[k].offset + nb[k].dot(t)));
+        mark_beyond(&mut beyond_a, &a.vertices, planes, lim);
     }
     if mask_b {
-        for (k, f) in a.faces.iter().enumerate() {
-            let nb = r.mul_t(f.normal);
-            let lim = depth_bound - f.normal.dot(t) + f.offset;
-            for (v, m) in b.vertices.iter().zip(beyond_b.iter_mut()) {
-                if nb.dot(*v) > lim {
-                    *m |= 1 << k;
-                }
-            }
-        }
+        let planes = (0..a.faces.len())
+            .filter(|&k| visited_a >> k & 1 == 1)
+            .map(|k| (k, a.faces[k].normal, a.faces[k].offset));
+        mark_beyond(&mut beyond_b, vb, planes, lim);
     }
+    // a's edges that survive the marks, with what the Gauss-map test needs, once per pair.
+    sc.ea.clear();
+    for (ka, ea) in a.edges.iter().enumerate() {
+        if mask_a && beyond_a[ea.a as usize] & beyond_a[ea.b as usize] != 0 {
+            continue;
+        }
+        let na = a.faces[ea.left as usize].normal;
+        let nbb = a.faces[ea.right as usize].normal;
+        let pa = a.vertices[ea.a as usize];
+        sc.ea.push(EdgeA {
+            index: ka,
+            na,
+            nb: nbb,
+            bxa: nbb.cross(na),
+            pa,
+            da: a.vertices[ea.b as usize] - pa,
+        });
+    }
+    let (vb, nb) = (&sc.vb, &sc.nb);
     let mut best_e = (f64::NEG_INFINITY, 0, 0, Vec3::ZERO);
     for (kb, eb) in b.edges.iter().enumerate() {
         if mask_b && beyond_b[eb.a as usize] & beyond_b[eb.b as usize] != 0 {
             continue;
         }
-        let (vb0, vb1) = (b.vertices[eb.a as usize], b.vertices[eb.b as usize]);
-        let pb = r.mul(vb0) + t;
-        let db = r.mul(vb1 - vb0);
+        let pb = vb[eb.a as usize];
+        let db = vb[eb.b as usize] - pb;
         // The second body's normals negated: the Gauss map of −b.
-        let c = -r.mul(b.faces[eb.left as usize].normal);
-        let dd = -r.mul(b.faces[eb.right as usize].normal);
+        let c = -nb[eb.left as usize];
+        let dd = -nb[eb.right as usize];
         let dxc = dd.cross(c);
-        for (ka, ea) in a.edges.iter().enumerate() {
-            if mask_a && beyond_a[ea.a as usize] & beyond_a[ea.b as usize] != 0 {
+        for e in &sc.ea {
+            if prune && !arcs_cross(e.na, e.nb, e.bxa, c, dd, dxc) {
                 continue;
             }
-            let na = a.faces[ea.left as usize].normal;
-            let nb = a.faces[ea.right as usize].normal;
-            if edge_pairs == EdgePairs::Pruned && !arcs_cross(na, nb, nb.cross(na), c, dd, dxc) {
-                continue;
-            }
-            let pa = a.vertices[ea.a as usize];
-            let da = a.vertices[ea.b as usize] - pa;
+            let (ka, pa, da) = (e.index, e.pa, e.da);
             let axis = da.cross(db);
             let l2 = axis.norm2();
             if l2 <= 1e-18 * da.norm2() * db.norm2() {
                 continue;
             }
             let mut axis = axis / l2.sqrt();
-            let sep = if edge_pairs == EdgePairs::All {
+            let sep = if prune {
+                if axis.dot(pa) < 0.0 {
+                    axis = -axis;
+                }
+                axis.dot(pb - pa)
+            } else {
                 // Unpruned, the edges need not be the supporting features: measure the
                 // bodies along both orientations of the axis.
                 let along = |u: Vec3| -b.support_value(-r.mul_t(u)) + u.dot(t) - a.support_value(u);
@@ -457,14 +579,9 @@ pub fn poly_poly(
                     axis = -axis;
                 }
                 s1.max(s2)
-            } else {
-                if axis.dot(pa) < 0.0 {
-                    axis = -axis;
-                }
-                axis.dot(pb - pa)
             };
             if sep > 0.0 {
-                return Err(ra.mul(axis));
+                return Err(axis);
             }
             if sep > best_e.0 {
                 best_e = (sep, ka, kb, axis);
@@ -476,52 +593,44 @@ pub fn poly_poly(
     }
     let depth = -best.0;
     let (normal, point) = match best.1 {
-        Axis::FaceA(k) => SCRATCH.with_borrow_mut(|sc| {
+        Axis::FaceA(k) => {
             let f = &a.faces[k];
-            let nb = r.mul_t(f.normal);
-            let inc = incident(b, -nb);
+            let inc = incident(b, -r.mul_t(f.normal));
             sc.inc.clear();
-            sc.inc
-                .extend(inc.iter().map(|&v| r.mul(b.vertices[v as usize]) + t));
+            sc.inc.extend(inc.iter().map(|&v| sc.vb[v as usize]));
             sc.reference.clear();
             sc.reference
                 .extend(f.vertices.iter().map(|&v| a.vertices[v as usize]));
             let p = clip_point(sc, f.normal, f.offset)
-                .unwrap_or_else(|| fallback_point(a, b, &r, t, f.normal));
+                .unwrap_or_else(|| fallback_point(a, b, r, t, f.normal));
             (f.normal, p)
-        }),
-        Axis::FaceB(k) => SCRATCH.with_borrow_mut(|sc| {
+        }
+        Axis::FaceB(k) => {
             let f = &b.faces[k];
-            let n = r.mul(f.normal);
+            let n = sc.nb[k];
             let off = f.offset + n.dot(t);
             let inc = incident(a, -n);
             sc.inc.clear();
             sc.inc.extend(inc.iter().map(|&v| a.vertices[v as usize]));
             sc.reference.clear();
-            sc.reference.extend(
-                f.vertices
-                    .iter()
-                    .map(|&v| r.mul(b.vertices[v as usize]) + t),
-            );
-            let p = clip_point(sc, n, off).unwrap_or_else(|| fallback_point(a, b, &r, t, -n));
+            sc.reference
+                .extend(f.vertices.iter().map(|&v| sc.vb[v as usize]));
+            let p = clip_point(sc, n, off).unwrap_or_else(|| fallback_point(a, b, r, t, -n));
             (-n, p)
-        }),
+        }
         Axis::Edges(ka, kb, axis) => {
             let ea = a.edges[ka];
             let eb = b.edges[kb];
-            let pa = a.vertices[ea.a as usize];
-            let qa2 = a.vertices[ea.b as usize];
-            let pb = r.mul(b.vertices[eb.a as usize]) + t;
-            let qb2 = r.mul(b.vertices[eb.b as usize]) + t;
-            let (x, y) = segment_closest(pa, qa2, pb, qb2);
+            let (x, y) = segment_closest(
+                a.vertices[ea.a as usize],
+                a.vertices[ea.b as usize],
+                sc.vb[eb.a as usize],
+                sc.vb[eb.b as usize],
+            );
             (axis, (x + y) * 0.5)
         }
     };
-    Ok(PolyContact {
-        depth,
-        normal: ra.mul(normal),
-        point: ca + ra.mul(point),
-    })
+    Ok((depth, normal, point))
 }
 
 /// The vertex loop of the face of `p` most aligned with `n` (the incident face for a reference
@@ -537,9 +646,28 @@ fn incident(p: &Polytope, n: Vec3) -> &[u32] {
     &p.faces[best.1].vertices
 }
 
+/// An edge of the first body as the edge–edge test reads it.
+#[derive(Debug, Clone, Copy)]
+struct EdgeA {
+    index: usize,
+    /// Normals of its two faces, and their cross product (right × left).
+    na: Vec3,
+    nb: Vec3,
+    bxa: Vec3,
+    /// First end point and the vector to the second.
+    pa: Vec3,
+    da: Vec3,
+}
+
 /// Polygons of the clipping, kept per thread so that a contact allocates nothing.
 #[derive(Default)]
 struct Scratch {
+    /// The first body's edges that may carry the axis.
+    ea: Vec<EdgeA>,
+    /// The second body's vertices in the first body's frame.
+    vb: Vec<Vec3>,
+    /// The second body's face normals in the first body's frame.
+    nb: Vec<Vec3>,
     inc: Vec<Vec3>,
     reference: Vec<Vec3>,
     out: Vec<Vec3>,
@@ -557,6 +685,7 @@ fn clip_point(sc: &mut Scratch, n: Vec3, off: f64) -> Option<Vec3> {
         inc: poly,
         reference: lp,
         out,
+        ..
     } = sc;
     for k in 0..lp.len() {
         let p0 = lp[k];

@@ -1,0 +1,91 @@
+//! Cost of one polyhedron–polyhedron contact (`geometry::polytope::poly_poly`) for the
+//! icosahedra of `cases/settle_polyhedra.dem`: random orientations, the second body placed
+//! along a random direction at the distance where the two just overlap by 1 % of the
+//! inradius (the dense bed's contacts), timed over many calls; also the time of the
+//! unpruned reference (every face and edge pair) on the same pairs.
+//!
+//! `cargo run --release --example poly_sat`
+
+use dem_runtime::geometry::polyhedron::ConvexPolyhedron;
+use dem_runtime::geometry::polytope::{poly_poly, EdgePairs, Polytope};
+use dem_runtime::math::{Quat, Vec3};
+use dem_runtime::rng::Rng;
+use std::time::Instant;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let g = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut pts = vec![];
+    for &(a, b) in &[(1.0, g), (-1.0, g), (1.0, -g), (-1.0, -g)] {
+        pts.push(Vec3::new(0.0, a, b));
+        pts.push(Vec3::new(a, b, 0.0));
+        pts.push(Vec3::new(b, 0.0, a));
+    }
+    let pts: Vec<Vec3> = pts.iter().map(|p| *p * 0.62155e-3).collect();
+    let hull = ConvexPolyhedron::from_points(&pts)?;
+    let ico = Polytope::from_hull(&hull, hull.centroid(), Quat::IDENTITY)?;
+    let mut rng = Rng::new(11);
+    let n = 2000;
+    let mut cases = Vec::with_capacity(n);
+    while cases.len() < n {
+        let q = |rng: &mut Rng| {
+            Quat::from_rotation_vector(Vec3::new(
+                rng.uniform(-3.0, 3.0),
+                rng.uniform(-3.0, 3.0),
+                rng.uniform(-3.0, 3.0),
+            ))
+        };
+        let (qa, qb) = (q(&mut rng), q(&mut rng));
+        let dir = Vec3::new(
+            rng.uniform(-1.0, 1.0),
+            rng.uniform(-1.0, 1.0),
+            rng.uniform(-1.0, 1.0),
+        );
+        if dir.norm() < 0.1 {
+            continue;
+        }
+        let dir = dir / dir.norm();
+        // Bisect the distance at which the depth is 1 % of the inradius.
+        let (mut lo, mut hi) = (0.5 * ico.inradius, 2.0 * ico.bounding_radius);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            match poly_poly(
+                &ico,
+                Vec3::ZERO,
+                qa,
+                &ico,
+                dir * mid,
+                qb,
+                None,
+                EdgePairs::Pruned,
+            ) {
+                Ok(c) if c.depth > 0.01 * ico.inradius => lo = mid,
+                _ => hi = mid,
+            }
+        }
+        cases.push((qa, qb, dir * lo));
+    }
+    // `-- pruned` times the pruned test alone (for a profiler).
+    let modes = if std::env::args().any(|a| a == "pruned") {
+        vec![EdgePairs::Pruned]
+    } else {
+        vec![EdgePairs::Pruned, EdgePairs::All]
+    };
+    for mode in modes {
+        let reps = if mode == EdgePairs::Pruned { 200 } else { 20 };
+        let t0 = Instant::now();
+        let mut sum = 0.0;
+        for _ in 0..reps {
+            for (qa, qb, cb) in &cases {
+                if let Ok(c) = poly_poly(&ico, Vec3::ZERO, *qa, &ico, *cb, *qb, None, mode) {
+                    sum += c.depth;
+                }
+            }
+        }
+        let per = t0.elapsed().as_secs_f64() / (reps * n) as f64;
+        println!(
+            "{mode:?}: {:.3} µs per contact (checksum {sum:.6e})",
+            per * 1e6
+        );
+    }
+    Ok(())
+}
