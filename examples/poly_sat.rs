@@ -1,7 +1,8 @@
 //! Cost of one polyhedron–polyhedron contact (`geometry::polytope::poly_poly`) for the
-//! icosahedra of `cases/settle_polyhedra.dem`: random orientations, the second body placed
-//! along a random direction at the distance where the two just overlap by 1 % of the
-//! inradius (the dense bed's contacts), timed over many calls; also the time of the
+//! icosahedra of `cases/settle_polyhedra.dem` (or, with `-- dodeca`, the dodecahedra of
+//! `cases/settle_dodecahedra.dem`): random orientations, the second body placed
+//! along a random direction at the distance where the two overlap by 1 % of the inradius
+//! (10 % with `-- deep`), timed over many calls; also the time of the
 //! unpruned reference (every face and edge pair) on the same pairs.
 //!
 //! `cargo run --release --example poly_sat`
@@ -20,9 +21,31 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         pts.push(Vec3::new(a, b, 0.0));
         pts.push(Vec3::new(b, 0.0, a));
     }
-    let pts: Vec<Vec3> = pts.iter().map(|p| *p * 0.62155e-3).collect();
+    let mut pts: Vec<Vec3> = pts.iter().map(|p| *p * 0.62155e-3).collect();
+    // `-- dodeca`: the dodecahedra of cases/settle_dodecahedra.dem instead.
+    if std::env::args().any(|a| a == "dodeca") {
+        pts.clear();
+        for k in 0..8 {
+            let s = |b: usize| if k >> b & 1 == 1 { 1.0 } else { -1.0 };
+            pts.push(Vec3::new(s(0), s(1), s(2)));
+        }
+        for (a, b) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+            pts.push(Vec3::new(0.0, a / g, b * g));
+            pts.push(Vec3::new(a / g, b * g, 0.0));
+            pts.push(Vec3::new(a * g, 0.0, b / g));
+        }
+        pts = pts.iter().map(|p| *p * 0.66148e-3).collect();
+    }
     let hull = ConvexPolyhedron::from_points(&pts)?;
     let ico = Polytope::from_hull(&hull, hull.centroid(), Quat::IDENTITY)?;
+    // `-- deep`: depth 10 % of the inradius (soft beds) instead of 1 %.
+    let depth_frac = if std::env::args().any(|a| a == "deep") {
+        0.1
+    } else {
+        0.01
+    };
+    // `-- faces`: face-to-face contacts (a settled bed of flat-faced grains) instead.
+    let faces = std::env::args().any(|a| a == "faces");
     let mut rng = Rng::new(11);
     let n = 2000;
     let mut cases = Vec::with_capacity(n);
@@ -34,12 +57,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 rng.uniform(-3.0, 3.0),
             ))
         };
-        let (qa, qb) = (q(&mut rng), q(&mut rng));
-        let dir = Vec3::new(
+        let (qa, mut qb) = (q(&mut rng), q(&mut rng));
+        let mut dir = Vec3::new(
             rng.uniform(-1.0, 1.0),
             rng.uniform(-1.0, 1.0),
             rng.uniform(-1.0, 1.0),
         );
+        if faces {
+            // Face to face: the same orientation (both solids are centrally symmetric, so a
+            // face meets its opposite), along a face normal.
+            qb = qa;
+            let k = (rng.next_u64() % ico.faces.len() as u64) as usize;
+            dir = qa.rotate(ico.faces[k].normal);
+        }
         if dir.norm() < 0.1 {
             continue;
         }
@@ -58,7 +88,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 None,
                 EdgePairs::Pruned,
             ) {
-                Ok(c) if c.depth > 0.01 * ico.inradius => lo = mid,
+                Ok(c) if c.depth > depth_frac * ico.inradius => lo = mid,
                 _ => hi = mid,
             }
         }

@@ -161,6 +161,22 @@ fn polyhedra_get_their_kernels() {
         .expect("kernel")
         .starts_with("polyhedron–plane: exact"));
     assert!(v["probe"]["steps"].as_u64().unwrap_or(0) > 0, "{v}");
+    // In a drum of radius 9 mm a cube of bounding radius √3 mm meets the wall through its
+    // tangent plane with an error up to R_b²/(2R) = 3/18 mm, 16.7 % of its 1 mm inradius.
+    let src = src.replace(
+        "particles beads",
+        "wall drum = cylinder { center = (10, 10, 10) mm, axis = (0, 0, 1), radius = 9 mm, inside = true, material = glass }\nparticles beads",
+    );
+    let (_, v, _) = plan_json(&src, "poly-drum", &[]);
+    let w = v["warnings"]
+        .as_array()
+        .expect("array")
+        .iter()
+        .find(|w| w["code"] == "W0309")
+        .cloned()
+        .unwrap_or_else(|| panic!("no W0309 in {v}"));
+    let m = w["message"].as_str().expect("message");
+    assert!(m.contains("1.667e-4 m (16.7 % of the inradius)"), "{m}");
 }
 
 /// An ellipsoid case: the plan names the exact-surface kernels; a superquadric beyond the

@@ -673,21 +673,39 @@ pub fn static_warnings(file: &File, scene: &Scene, plan: &StaticPlan) -> Vec<Dia
             .any(|g| scene.shapes.get(g.shape).is_some_and(|s| s.name == name))
     };
     for sh in &scene.shapes {
-        let axes = match &sh.kind {
+        // (smallest, largest size; the superquadric's aspect and blockiness), what the
+        // range and cylinder checks need; for a polyhedron its inradius and bounding radius.
+        let sizes = match &sh.kind {
             ShapeKind::Ellipsoid { semi_axes } => Some((*semi_axes, [2.0, 2.0])),
             ShapeKind::Superquadric {
                 semi_axes,
                 blockiness,
             } => Some((*semi_axes, *blockiness)),
             _ => None,
-        };
-        if let (Some((ax, n)), true) = (axes, used(&sh.name)) {
-            let span = decl_span(file, "shape", &sh.name).unwrap_or(dts);
+        }
+        .map(|(ax, n)| {
             let lo = ax.iter().copied().fold(f64::INFINITY, f64::min);
             let hi = ax.iter().copied().fold(0.0, f64::max);
-            let aspect = hi / lo;
-            let block = n[0].max(n[1]);
-            if aspect > EXACT_ASPECT_LIMIT || block > EXACT_BLOCKINESS_LIMIT {
+            (lo, hi, Some((hi / lo, n[0].max(n[1]))))
+        })
+        .or_else(|| match &sh.kind {
+            ShapeKind::Polyhedron { vertices } => {
+                dem_runtime::shapes::ShapeInfo::polyhedron(&sh.name, vertices)
+                    .ok()
+                    .and_then(|info| info.poly.map(|p| (p.inradius, p.bounding_radius, None)))
+            }
+            _ => None,
+        });
+        if let (Some((lo, hi, range)), true) = (sizes, used(&sh.name)) {
+            let span = decl_span(file, "shape", &sh.name).unwrap_or(dts);
+            let size_name = if range.is_some() {
+                "the smallest semi-axis"
+            } else {
+                "the inradius"
+            };
+            if let Some((aspect, block)) =
+                range.filter(|&(a, b)| a > EXACT_ASPECT_LIMIT || b > EXACT_BLOCKINESS_LIMIT)
+            {
                 out.push(
                     Diagnostic::warning(
                         "W0308",
@@ -710,7 +728,7 @@ pub fn static_warnings(file: &File, scene: &Scene, plan: &StaticPlan) -> Vec<Dia
                             Diagnostic::warning(
                                 "W0309",
                                 format!(
-                                    "shape {} meets cylinder {} through its tangent plane: the contact depth may be off by up to {:.3e} m ({:.1} % of the smallest semi-axis)",
+                                    "shape {} meets cylinder {} through its tangent plane: the contact depth may be off by up to {:.3e} m ({:.1} % of {size_name})",
                                     sh.name,
                                     w.name,
                                     err,

@@ -108,15 +108,15 @@ fn sphere_inertia_and_principal_frame() {
 }
 
 #[test]
-fn unsupported_shapes_are_clear_errors() {
+fn degenerate_polyhedra_are_clear_errors() {
     let mut sc = scene(vec![material("m", 1000.0, 1e7, 0.3)], 0.01, &[[0, 0]], 1.0);
-    // Polyhedra have geometry and mass properties but no contact detection yet.
+    // Four vertices in one plane enclose no volume: the engine says so, naming the shape.
     sc.shapes[0].kind = ShapeKind::Polyhedron {
         vertices: vec![
             [0.0, 0.0, 0.0],
             [1.0, 0.0, 0.0],
             [0.0, 1.0, 0.0],
-            [0.0, 0.0, 1.0],
+            [1.0, 1.0, 0.0],
         ],
     };
     // Only shapes a group uses are prepared (an unused one may be a `clump_of` base).
@@ -140,7 +140,7 @@ fn unsupported_shapes_are_clear_errors() {
     .unwrap_err()
     .to_string();
     assert!(
-        err.contains("shape kind polyhedron") && err.contains("clump_of(shape, spheres = N)"),
+        err.contains(&format!("shape `{}`", sc.shapes[0].name)) && err.contains("coplanar"),
         "{err}"
     );
 }
