@@ -429,12 +429,11 @@ fn sat(
     // one face plane of the other body therefore has |s| > T. With T at least the best face
     // depth (no axis with s < −T can win) and at least the largest separation the bodies can
     // have (s ≤ |d| − r_a − r_b, the inscribed radii), no winning or separating axis is lost.
-    // The marks (per vertex, the faces it is beyond) are taken after the face tests.
+    // The marks (per vertex, the faces it is beyond) are taken after the face tests, from the
+    // faces they tested.
     let s_bound = t.norm() - a.inradius - b.inradius;
     let mask_a = prune && a.vertices.len() <= MASK_VERTS && b.faces.len() <= 64;
     let mask_b = prune && b.vertices.len() <= MASK_VERTS && a.faces.len() <= 64;
-    let mut beyond_a = [0u64; MASK_VERTS];
-    let mut beyond_b = [0u64; MASK_VERTS];
     // Face culling: b contains the ball of its inradius about its centre t, so the
     // separation of a's face f is at most n_f · t − offset_f − r_b; a face whose bound is
     // below the best separation found cannot win (and likewise for b's faces against a's
@@ -511,126 +510,158 @@ fn sat(
         best = (best_b.0, Axis::FaceB(best_b.1));
     }
     let face_best = best.0;
-    let lim = s_bound.max(-face_a.max(best_b.0));
-    if mask_a {
-        let planes = (0..b.faces.len())
-            .filter(|&k| visited_b >> k & 1 == 1)
-            .map(|k| (k, nb[k], b.faces[k].offset + nb[k].dot(t)));
-        mark_beyond(&mut beyond_a, &a.vertices, planes, lim);
-    }
-    if mask_b {
-        let planes = (0..a.faces.len())
-            .filter(|&k| visited_a >> k & 1 == 1)
-            .map(|k| (k, a.faces[k].normal, a.faces[k].offset));
-        mark_beyond(&mut beyond_b, vb, planes, lim);
-    }
-    // a's edges that survive the marks, with what the Gauss-map test needs, once per pair.
-    sc.ea.clear();
-    for (ka, ea) in a.edges.iter().enumerate() {
-        if mask_a && beyond_a[ea.a as usize] & beyond_a[ea.b as usize] != 0 {
-            continue;
-        }
-        let na = a.faces[ea.left as usize].normal;
-        let nbb = a.faces[ea.right as usize].normal;
-        let pa = a.vertices[ea.a as usize];
-        sc.ea.push(EdgeA {
-            index: ka,
-            na,
-            nb: nbb,
-            bxa: nbb.cross(na),
-            pa,
-            da: a.vertices[ea.b as usize] - pa,
-        });
-    }
-    let (vb, nb) = (&sc.vb, &sc.nb);
-    let mut best_e = (f64::NEG_INFINITY, 0, 0, Vec3::ZERO);
-    for (kb, eb) in b.edges.iter().enumerate() {
-        if mask_b && beyond_b[eb.a as usize] & beyond_b[eb.b as usize] != 0 {
-            continue;
-        }
-        let pb = vb[eb.a as usize];
-        let db = vb[eb.b as usize] - pb;
-        // The second body's normals negated: the Gauss map of −b.
-        let c = -nb[eb.left as usize];
-        let dd = -nb[eb.right as usize];
-        let dxc = dd.cross(c);
-        for e in &sc.ea {
-            if prune && !arcs_cross(e.na, e.nb, e.bxa, c, dd, dxc) {
-                continue;
-            }
-            let (ka, pa, da) = (e.index, e.pa, e.da);
-            let axis = da.cross(db);
-            let l2 = axis.norm2();
-            if l2 <= 1e-18 * da.norm2() * db.norm2() {
-                continue;
-            }
-            let mut axis = axis / l2.sqrt();
-            let sep = if prune {
-                if axis.dot(pa) < 0.0 {
-                    axis = -axis;
-                }
-                axis.dot(pb - pa)
-            } else {
-                // Unpruned, the edges need not be the supporting features: measure the
-                // bodies along both orientations of the axis.
-                let along = |u: Vec3| -b.support_value(-r.mul_t(u)) + u.dot(t) - a.support_value(u);
-                let (s1, s2) = (along(axis), along(-axis));
-                if s2 > s1 {
-                    axis = -axis;
-                }
-                s1.max(s2)
-            };
-            if sep > 0.0 {
-                return Err(axis);
-            }
-            if sep > best_e.0 {
-                best_e = (sep, ka, kb, axis);
-            }
-        }
-    }
-    if best_e.0 > face_best + AXIS_PREFERENCE * face_best.abs() {
-        best = (best_e.0, Axis::Edges(best_e.1, best_e.2, best_e.3));
-    }
-    let depth = -best.0;
-    let (normal, point) = match best.1 {
-        Axis::FaceA(k) => {
-            let f = &a.faces[k];
-            let inc = incident(b, -r.mul_t(f.normal));
-            sc.inc.clear();
-            sc.inc.extend(inc.iter().map(|&v| sc.vb[v as usize]));
-            sc.reference.clear();
-            sc.reference
-                .extend(f.vertices.iter().map(|&v| a.vertices[v as usize]));
-            let p = clip_point(sc, f.normal, f.offset)
-                .unwrap_or_else(|| fallback_point(a, b, r, t, f.normal));
-            (f.normal, p)
-        }
-        Axis::FaceB(k) => {
-            let f = &b.faces[k];
-            let n = sc.nb[k];
-            let off = f.offset + n.dot(t);
-            let inc = incident(a, -n);
-            sc.inc.clear();
-            sc.inc.extend(inc.iter().map(|&v| a.vertices[v as usize]));
-            sc.reference.clear();
-            sc.reference
-                .extend(f.vertices.iter().map(|&v| sc.vb[v as usize]));
-            let p = clip_point(sc, n, off).unwrap_or_else(|| fallback_point(a, b, r, t, -n));
-            (-n, p)
-        }
-        Axis::Edges(ka, kb, axis) => {
-            let ea = a.edges[ka];
-            let eb = b.edges[kb];
-            let (x, y) = segment_closest(
-                a.vertices[ea.a as usize],
-                a.vertices[ea.b as usize],
-                sc.vb[eb.a as usize],
-                sc.vb[eb.b as usize],
-            );
-            (axis, (x + y) * 0.5)
-        }
+    // Two passes over the edges. If the bodies overlap, no axis separates them, so marks
+    // taken at the face depth alone lose nothing; the first pass assumes that, and its
+    // result stands when its contact point lies inside both bodies (which proves the
+    // overlap). Otherwise the second pass takes the marks with the separation bound as well.
+    let face_depth = -face_a.max(best_b.0);
+    let passes: &[f64] = if s_bound > face_depth {
+        &[face_depth, s_bound]
+    } else {
+        &[face_depth]
     };
-    Ok((depth, normal, point))
+    let mut found = None;
+    for (pass, &lim) in passes.iter().enumerate() {
+        let (vb, nb) = (&sc.vb, &sc.nb);
+        let mut beyond_a = [0u64; MASK_VERTS];
+        let mut beyond_b = [0u64; MASK_VERTS];
+        if mask_a {
+            let planes = (0..b.faces.len())
+                .filter(|&k| visited_b >> k & 1 == 1)
+                .map(|k| (k, nb[k], b.faces[k].offset + nb[k].dot(t)));
+            mark_beyond(&mut beyond_a, &a.vertices, planes, lim);
+        }
+        if mask_b {
+            let planes = (0..a.faces.len())
+                .filter(|&k| visited_a >> k & 1 == 1)
+                .map(|k| (k, a.faces[k].normal, a.faces[k].offset));
+            mark_beyond(&mut beyond_b, vb, planes, lim);
+        }
+        // a's edges that survive the marks, with what the Gauss-map test needs, once per pair.
+        sc.ea.clear();
+        for (ka, ea) in a.edges.iter().enumerate() {
+            if mask_a && beyond_a[ea.a as usize] & beyond_a[ea.b as usize] != 0 {
+                continue;
+            }
+            let na = a.faces[ea.left as usize].normal;
+            let nbb = a.faces[ea.right as usize].normal;
+            let pa = a.vertices[ea.a as usize];
+            sc.ea.push(EdgeA {
+                index: ka,
+                na,
+                nb: nbb,
+                bxa: nbb.cross(na),
+                pa,
+                da: a.vertices[ea.b as usize] - pa,
+            });
+        }
+        let (vb, nb) = (&sc.vb, &sc.nb);
+        let mut best_e = (f64::NEG_INFINITY, 0, 0, Vec3::ZERO);
+        let mut best = best;
+        for (kb, eb) in b.edges.iter().enumerate() {
+            if mask_b && beyond_b[eb.a as usize] & beyond_b[eb.b as usize] != 0 {
+                continue;
+            }
+            let pb = vb[eb.a as usize];
+            let db = vb[eb.b as usize] - pb;
+            // The second body's normals negated: the Gauss map of −b.
+            let c = -nb[eb.left as usize];
+            let dd = -nb[eb.right as usize];
+            let dxc = dd.cross(c);
+            for e in &sc.ea {
+                if prune && !arcs_cross(e.na, e.nb, e.bxa, c, dd, dxc) {
+                    continue;
+                }
+                let (ka, pa, da) = (e.index, e.pa, e.da);
+                let axis = da.cross(db);
+                let l2 = axis.norm2();
+                if l2 <= 1e-18 * da.norm2() * db.norm2() {
+                    continue;
+                }
+                let mut axis = axis / l2.sqrt();
+                let sep = if prune {
+                    if axis.dot(pa) < 0.0 {
+                        axis = -axis;
+                    }
+                    axis.dot(pb - pa)
+                } else {
+                    // Unpruned, the edges need not be the supporting features: measure the
+                    // bodies along both orientations of the axis.
+                    let along =
+                        |u: Vec3| -b.support_value(-r.mul_t(u)) + u.dot(t) - a.support_value(u);
+                    let (s1, s2) = (along(axis), along(-axis));
+                    if s2 > s1 {
+                        axis = -axis;
+                    }
+                    s1.max(s2)
+                };
+                if sep > 0.0 {
+                    return Err(axis);
+                }
+                if sep > best_e.0 {
+                    best_e = (sep, ka, kb, axis);
+                }
+            }
+        }
+        if best_e.0 > face_best + AXIS_PREFERENCE * face_best.abs() {
+            best = (best_e.0, Axis::Edges(best_e.1, best_e.2, best_e.3));
+        }
+        let depth = -best.0;
+        let (normal, point) = match best.1 {
+            Axis::FaceA(k) => {
+                let f = &a.faces[k];
+                let inc = incident(b, -r.mul_t(f.normal));
+                sc.inc.clear();
+                sc.inc.extend(inc.iter().map(|&v| sc.vb[v as usize]));
+                sc.reference.clear();
+                sc.reference
+                    .extend(f.vertices.iter().map(|&v| a.vertices[v as usize]));
+                let p = clip_point(sc, f.normal, f.offset)
+                    .unwrap_or_else(|| fallback_point(a, b, r, t, f.normal));
+                (f.normal, p)
+            }
+            Axis::FaceB(k) => {
+                let f = &b.faces[k];
+                let n = sc.nb[k];
+                let off = f.offset + n.dot(t);
+                let inc = incident(a, -n);
+                sc.inc.clear();
+                sc.inc.extend(inc.iter().map(|&v| a.vertices[v as usize]));
+                sc.reference.clear();
+                sc.reference
+                    .extend(f.vertices.iter().map(|&v| sc.vb[v as usize]));
+                let p = clip_point(sc, n, off).unwrap_or_else(|| fallback_point(a, b, r, t, -n));
+                (-n, p)
+            }
+            Axis::Edges(ka, kb, axis) => {
+                let ea = a.edges[ka];
+                let eb = b.edges[kb];
+                let (x, y) = segment_closest(
+                    a.vertices[ea.a as usize],
+                    a.vertices[ea.b as usize],
+                    sc.vb[eb.a as usize],
+                    sc.vb[eb.b as usize],
+                );
+                (axis, (x + y) * 0.5)
+            }
+        };
+        let last = pass + 1 == passes.len();
+        if last || inside(a, b, &sc.nb, t, point) {
+            found = Some((depth, normal, point));
+            break;
+        }
+    }
+    found.ok_or(Vec3::ZERO)
+}
+
+/// Whether `p` (a's frame) lies inside both a and b (b's face normals `nb` in a's frame,
+/// b's origin at `t`).
+fn inside(a: &Polytope, b: &Polytope, nb: &[Vec3], t: Vec3, p: Vec3) -> bool {
+    a.faces.iter().all(|f| f.normal.dot(p) <= f.offset)
+        && b.faces
+            .iter()
+            .zip(nb)
+            .all(|(f, n)| n.dot(p - t) <= f.offset)
 }
 
 /// The vertex loop of the face of `p` most aligned with `n` (the incident face for a reference
