@@ -419,7 +419,6 @@ impl Simulation {
             })
             .collect::<Result<_, _>>()?;
 
-        let any_exact = shapes.iter().any(|s| s.has_surface());
         let smooth = shapes.iter().find(|s| s.exact.is_some());
         let poly = shapes.iter().find(|s| s.poly.is_some());
         if let (Some(a), Some(b)) = (smooth, poly) {
@@ -435,20 +434,6 @@ impl Simulation {
         let box_walls = walls.len();
         for w in &scene.walls {
             walls.push(WallState::from_scene(w, base_dir)?);
-        }
-        if any_exact {
-            if let Some(w) = walls
-                .iter()
-                .find(|w| matches!(w.geom, crate::walls::WallGeom::Mesh { .. }))
-            {
-                return Err(RuntimeError::Unsupported(format!(
-                    "mesh wall `{}` with ellipsoid, superquadric or polyhedron particles: \
-                     contact of such a surface with a triangle mesh is not supported yet \
-                     (planes, boxes and cylinders are); run the particles as \
-                     clump_of(shape, spheres = N)",
-                    w.name
-                )));
-            }
         }
         if walls.len() > contact::MAX_WALLS {
             return Err(RuntimeError::Unsupported(format!(

@@ -20,7 +20,9 @@
 //! A cylinder is met through its tangent plane at the particle's radial direction: exact for
 //! a body of revolution about that direction, otherwise wrong by about L²/(2R) for a body of
 //! size L in a drum of radius R (a 5 mm grain in a 0.1 m drum: 0.1 mm, below typical overlaps
-//! only when L ≪ R; `dem plan` says so). Mesh walls are not supported for exact shapes.
+//! only when L ≪ R; `dem plan` says so). A mesh is met the same way: its surface patches that
+//! the bounding sphere touches (the spheres' one-contact-per-surface rule) each give the
+//! tangent plane at their closest point, exact on flat patches.
 //!
 //! **The Hertz radius.** A Hertz-type law takes the reduced radius 1/(1/R_a + 1/R_b) of the
 //! Gaussian radii of curvature √(r₁ r₂) at the witness points (Podlozhnyuk, Pirker & Kloss
@@ -384,6 +386,46 @@ pub fn wall(
 ) -> Option<ContactGeom> {
     let x = sph.pos[s];
     let (point, normal) = wall_plane(&wall.geom, x)?;
+    plane_contact(w, 0, wall, point, normal, x, s, sph, b, ex, props)
+}
+
+/// The contact of the exact body of sphere `s` with the surface patch `hit` of mesh wall `w`,
+/// found for its bounding sphere (centred at `x`, the centre as the mesh query saw it): the
+/// body against the tangent plane at the patch's closest point. Exact on a flat patch; at a
+/// convex edge or vertex of the mesh the plane is the one a sphere would feel there, so the
+/// depth is approximate for other shapes, as for a cylinder (keyed by patch, like spheres').
+#[allow(clippy::too_many_arguments)]
+pub fn mesh_hit(
+    w: usize,
+    wall: &WallState,
+    hit: &crate::walls::WallHit,
+    x: Vec3,
+    s: usize,
+    sph: &Spheres,
+    b: &Bodies,
+    ex: &Exact,
+    props: PairProps,
+) -> Option<ContactGeom> {
+    let point = x - hit.normal * (sph.radius[s] - hit.overlap);
+    plane_contact(w, hit.sub, wall, point, hit.normal, x, s, sph, b, ex, props)
+}
+
+/// The exact body of sphere `s` centred at `x` against the plane through `point` with unit
+/// `normal` (into the particle's side), as contact `sub` of wall `w`.
+#[allow(clippy::too_many_arguments)]
+fn plane_contact(
+    w: usize,
+    sub: u32,
+    wall: &WallState,
+    point: Vec3,
+    normal: Vec3,
+    x: Vec3,
+    s: usize,
+    sph: &Spheres,
+    b: &Bodies,
+    ex: &Exact,
+    props: PairProps,
+) -> Option<ContactGeom> {
     let body = ex.body(sph, s, x);
     let (overlap, c_point, radius) = match body.surf {
         Surface::Smooth(sq) => {
@@ -405,7 +447,7 @@ pub fn wall(
     let v_rel = vel[pi] + omega[pi].cross(lever_a) - wall.velocity_at(c_point);
     let vn = v_rel.dot(normal);
     Some(ContactGeom {
-        key: crate::contact::wall_key(w, s as u32, 0),
+        key: crate::contact::wall_key(w, s as u32, sub),
         a: s as u32,
         b: w as u32,
         wall: true,

@@ -639,33 +639,39 @@ impl Forces {
                                 let Some(props) = props_of(s) else {
                                     return Vec::new();
                                 };
-                                let exact = match (is_exact(s), ex) {
-                                    (true, Some(e)) if !hits.is_empty() => {
-                                        match crate::exact::wall(w, wall, s, sph, b, e, props) {
-                                            Some(g) => Some(g),
-                                            None => return Vec::new(),
-                                        }
+                                let wc = |hit: WallHit| WallContact {
+                                    s: s as u32,
+                                    w: w as u32,
+                                    exact: NOT_EXACT,
+                                    x,
+                                    hit,
+                                    props,
+                                };
+                                match (is_exact(s), ex) {
+                                    // An exact body meets each mesh patch its bounding
+                                    // sphere touches through that patch's tangent plane.
+                                    (true, Some(e))
+                                        if matches!(wall.geom, WallGeom::Mesh { .. }) =>
+                                    {
+                                        hits.iter()
+                                            .filter_map(|hit| {
+                                                crate::exact::mesh_hit(
+                                                    w, wall, hit, x, s, sph, b, e, props,
+                                                )
+                                                .map(|g| (wc(*hit), Some(g)))
+                                            })
+                                            .collect::<Vec<_>>()
                                     }
-                                    _ => None,
-                                };
-                                let hits = if exact.is_some() {
-                                    &hits[..1]
-                                } else {
-                                    &hits[..]
-                                };
-                                hits.iter()
-                                    .map(|&hit| {
-                                        let wc = WallContact {
-                                            s: s as u32,
-                                            w: w as u32,
-                                            exact: NOT_EXACT,
-                                            x,
-                                            hit,
-                                            props,
-                                        };
-                                        (wc, exact)
-                                    })
-                                    .collect::<Vec<_>>()
+                                    (true, Some(e)) => match hits.first() {
+                                        Some(&hit) => {
+                                            crate::exact::wall(w, wall, s, sph, b, e, props)
+                                                .map(|g| vec![(wc(hit), Some(g))])
+                                                .unwrap_or_default()
+                                        }
+                                        None => Vec::new(),
+                                    },
+                                    _ => hits.iter().map(|&hit| (wc(hit), None)).collect(),
+                                }
                             },
                         )
                         .flat_map_iter(|v| v)

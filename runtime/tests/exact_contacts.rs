@@ -271,6 +271,127 @@ fn ellipsoid_rests_on_the_floor_at_the_hertz_overlap() {
     assert!(sim.particles().vel[0].norm() < 1e-5);
 }
 
+/// A triangle-mesh wall of the given triangles (an ASCII STL written to a scratch folder).
+fn mesh_wall(name: &str, tris: &[[[f64; 3]; 3]]) -> Wall {
+    let dir = scratch(name);
+    let mut stl = String::from("solid m\n");
+    for t in tris {
+        stl.push_str("facet normal 0 0 0\nouter loop\n");
+        for v in t {
+            stl.push_str(&format!("vertex {} {} {}\n", v[0], v[1], v[2]));
+        }
+        stl.push_str("endloop\nendfacet\n");
+    }
+    stl.push_str("endsolid m\n");
+    let path = dir.join("m.stl");
+    std::fs::write(&path, stl).expect("write stl");
+    Wall {
+        name: name.into(),
+        kind: WallKind::Mesh {
+            path: path.to_string_lossy().into_owned(),
+            scale: 1.0,
+        },
+        material: 0,
+        motion: None,
+        moving_from_start: false,
+        remove_at: None,
+    }
+}
+
+/// The ellipsoid of `ellipsoid_rests_on_the_floor_at_the_hertz_overlap` on a mesh floor (a
+/// square of two triangles whose shared diagonal runs under the body) instead of the box: a
+/// flat patch is met through its plane, so the same Hertz overlap (1 % of δ) with one contact.
+#[test]
+fn ellipsoid_rests_on_a_mesh_floor_at_the_hertz_overlap() {
+    let (a, b, c, young) = (2e-3, 1e-3, 1e-3, 5e6);
+    let mut sc = scene_of(vec![ellipsoid(a, b, c)], young, 0.02);
+    sc.gravity = [0.0, 0.0, -9.81];
+    let z0 = -0.015;
+    let (p, q) = (-0.01, 0.01);
+    sc.walls.push(mesh_wall(
+        "floor-mesh",
+        &[
+            [[p, p, z0], [q, p, z0], [q, q, z0]],
+            [[p, p, z0], [q, q, z0], [p, q, z0]],
+        ],
+    ));
+    let mut sim = Simulation::new(
+        &sc,
+        vec![hertz_mindlin(0.3, 0.5)],
+        2e-6,
+        std::path::Path::new("."),
+    )
+    .expect("simulation");
+    sim.set_particle_state(
+        0,
+        Vec3::new(0.0, 0.0, z0 + c * 1.01),
+        Vec3::ZERO,
+        Vec3::ZERO,
+    )
+    .expect("state");
+    for _ in 0..60_000 {
+        sim.step().expect("step");
+    }
+    let m = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * a * b * c;
+    let (estar, _) = effective_moduli(young, 0.3, young, 0.3);
+    let delta = (3.0 * m * 9.81 / (4.0 * estar * (a * b / c).sqrt())).powf(2.0 / 3.0);
+    let z = sim.particles().pos[0].z - z0;
+    assert!(
+        (c - z - delta).abs() < 0.01 * delta,
+        "rest overlap {} vs Hertz {delta}",
+        c - z
+    );
+    assert_eq!(sim.contacts().len(), 1, "{:?}", sim.contacts());
+    assert!(sim.particles().vel[0].norm() < 1e-5);
+}
+
+/// A spheroid lying along a 90° V-groove of two mesh planes touches both: two contacts, and
+/// at rest it sits on the groove's axis with both overlaps equal (symmetry) and each normal
+/// force W/√2 (statics).
+#[test]
+fn a_spheroid_in_a_mesh_groove_touches_both_sides() {
+    let (a, b, young) = (2e-3, 1e-3, 5e6);
+    let mut sc = scene_of(vec![ellipsoid(a, b, b)], young, 0.02);
+    sc.gravity = [0.0, 0.0, -9.81];
+    let z0 = -0.015;
+    let (l, h) = (0.01, 0.008);
+    // Planes y = ±(z − z0), along x.
+    sc.walls.push(mesh_wall(
+        "groove",
+        &[
+            [[-l, 0.0, z0], [l, 0.0, z0], [l, h, z0 + h]],
+            [[-l, 0.0, z0], [l, h, z0 + h], [-l, h, z0 + h]],
+            [[-l, 0.0, z0], [-l, -h, z0 + h], [l, -h, z0 + h]],
+            [[-l, 0.0, z0], [l, -h, z0 + h], [l, 0.0, z0]],
+        ],
+    ));
+    let mut sim = Simulation::new(
+        &sc,
+        vec![hertz_mindlin(0.3, 0.5)],
+        2e-6,
+        std::path::Path::new("."),
+    )
+    .expect("simulation");
+    sim.set_particle_state(
+        0,
+        Vec3::new(0.0, 2e-4, z0 + b * 2f64.sqrt() + 1e-4),
+        Vec3::ZERO,
+        Vec3::ZERO,
+    )
+    .expect("state");
+    for _ in 0..80_000 {
+        sim.step().expect("step");
+    }
+    let c = sim.contacts();
+    assert_eq!(c.len(), 2, "{c:?}");
+    assert!(
+        (c[0].overlap - c[1].overlap).abs() < 0.02 * c[0].overlap,
+        "{c:?}"
+    );
+    let y = sim.particles().pos[0].y;
+    assert!(y.abs() < 1e-3 * b, "off the axis: {y}");
+}
+
 /// The period of small rocking of a spheroid (semi-axes a, c, c) lying on the floor, from the
 /// zero crossings of its tilt after `settle` s. Released at `tilt0` from its resting height.
 fn rocking_period(mu: f64, tilt0: f64) -> f64 {
@@ -406,34 +527,4 @@ fn elastic_ellipsoids_conserve_energy() {
         "too few contacts to test anything: {touched}"
     );
     assert!(rel(e1, e0) < 5e-3, "energy {e0} → {e1}");
-}
-
-/// Mesh walls are not supported with exact surfaces: a clear error, not a wrong answer.
-#[test]
-fn exact_shapes_with_a_mesh_wall_are_refused() {
-    let dir = scratch("exact-mesh");
-    let stl = dir.join("tri.stl");
-    std::fs::write(
-        &stl,
-        "solid t\nfacet normal 0 0 1\nouter loop\nvertex -1 -1 0\nvertex 1 -1 0\nvertex 0 1 0\n\
-         endloop\nendfacet\nendsolid t\n",
-    )
-    .expect("stl");
-    let mut sc = scene_of(vec![ellipsoid(2e-3, 1e-3, 1e-3)], 5e6, 0.02);
-    sc.walls.push(Wall {
-        name: "chute".into(),
-        kind: WallKind::Mesh {
-            path: stl.to_string_lossy().into_owned(),
-            scale: 1.0,
-        },
-        material: 0,
-        motion: None,
-        moving_from_start: false,
-        remove_at: None,
-    });
-    let err =
-        Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-6, &dir).expect_err("must refuse");
-    let msg = err.to_string();
-    assert!(msg.contains("mesh wall `chute`"), "{msg}");
-    assert!(msg.contains("clump_of"), "{msg}");
 }

@@ -297,7 +297,7 @@ fn elastic_frictionless_polyhedra_keep_their_energy() {
 }
 
 #[test]
-fn polyhedra_with_ellipsoids_or_mesh_walls_are_refused_with_the_way_out() {
+fn polyhedra_with_ellipsoids_are_refused_with_the_way_out() {
     let sc = scene_of(
         vec![
             cube(1e-3),
@@ -325,29 +325,66 @@ fn polyhedra_with_ellipsoids_or_mesh_walls_are_refused_with_the_way_out() {
         "{e}"
     );
     assert!(e.contains("clump_of(shape, spheres = N)"), "{e}");
-    // A mesh wall with polyhedra.
-    let dir = scratch("poly-mesh");
-    let stl = dir.join("floor.stl");
-    std::fs::write(
-        &stl,
-        "solid f\nfacet normal 0 0 1\nouter loop\nvertex -1 -1 0\nvertex 1 -1 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid f\n",
-    )
-    .expect("write stl");
-    let mut sc = scene_of(vec![cube(1e-3)], 1e8, 0.05);
+}
+
+/// A cube set flat on a triangle-mesh floor (two triangles; their shared diagonal under the
+/// cube) rests at the Hertz overlap of its weight, as on a plane (1 % of δ), with one contact:
+/// the flat patch is met through its plane.
+#[test]
+fn a_cube_rests_on_a_mesh_floor() {
+    let (h, young) = (2e-3, 5e7);
+    let mut sc = scene_of(vec![cube(h)], young, 0.02);
+    sc.gravity = [0.0, 0.0, -9.81];
+    let z0 = -0.015;
+    let dir = scratch("poly-mesh-floor");
+    let (p, q) = (-0.01, 0.01);
+    let mut stl = String::from("solid f\n");
+    for t in [
+        [[p, p, z0], [q, p, z0], [q, q, z0]],
+        [[p, p, z0], [q, q, z0], [p, q, z0]],
+    ] {
+        stl.push_str("facet normal 0 0 1\nouter loop\n");
+        for v in t {
+            stl.push_str(&format!("vertex {} {} {}\n", v[0], v[1], v[2]));
+        }
+        stl.push_str("endloop\nendfacet\n");
+    }
+    stl.push_str("endsolid f\n");
+    let path = dir.join("floor.stl");
+    std::fs::write(&path, stl).expect("write stl");
     sc.walls.push(Wall {
-        name: "chute".into(),
+        name: "floor".into(),
         kind: WallKind::Mesh {
-            path: stl.to_string_lossy().into_owned(),
-            scale: 0.01,
+            path: path.to_string_lossy().into_owned(),
+            scale: 1.0,
         },
         material: 0,
         motion: None,
         moving_from_start: false,
         remove_at: None,
     });
-    let e = refusal(&sc);
-    assert!(
-        e.contains("mesh wall `chute` with ellipsoid, superquadric or polyhedron particles"),
-        "{e}"
-    );
+    let mut sim = Simulation::new(
+        &sc,
+        vec![hertz_mindlin(0.3, 0.5)],
+        2e-6,
+        std::path::Path::new("."),
+    )
+    .expect("simulation");
+    sim.set_particle_state(
+        0,
+        Vec3::new(0.0, 0.0, z0 + h * 1.01),
+        Vec3::ZERO,
+        Vec3::ZERO,
+    )
+    .expect("state");
+    for _ in 0..100_000 {
+        sim.step().expect("step");
+    }
+    let m = 2500.0 * 8.0 * h * h * h;
+    let rv = (3.0 * 8.0 * h * h * h / (4.0 * std::f64::consts::PI)).cbrt();
+    let (estar, _) = effective_moduli(young, 0.3, young, 0.3);
+    let delta = (3.0 * m * 9.81 / (4.0 * estar * rv.sqrt())).powf(2.0 / 3.0);
+    let got = z0 + h - sim.particles().pos[0].z;
+    assert!(rel(got, delta) < 0.01, "rest overlap {got} vs {delta}");
+    assert_eq!(sim.contacts().len(), 1, "{:?}", sim.contacts());
 }
