@@ -300,6 +300,18 @@ pub fn pair(
     };
     let warm = (warm.norm2() > 0.5).then_some(warm);
     let u0 = warm.unwrap_or(centre_line);
+    // Most candidates are apart and stay apart along last step's direction. For two
+    // ellipsoids (spheres included) that test needs no shape matrices: the support function
+    // is h(u) = c·u + |A Rᵀ u|.
+    if let (Some(u), Surface::Smooth(sa), Surface::Smooth(sb)) = (warm, ba.surf, bb.surf) {
+        if sa.is_ellipsoid() && sb.is_ellipsoid() {
+            let ha = ba.orientation.rotate_inv(u).mul_elem(sa.semi_axes).norm();
+            let hb = bb.orientation.rotate_inv(u).mul_elem(sb.semi_axes).norm();
+            if -u.dot(d) - ha - hb > 0.0 {
+                return (None, u);
+            }
+        }
+    }
     let found = match (ba.surf, bb.surf) {
         (Surface::Smooth(sa), Surface::Smooth(sb)) => {
             smooth_pair(&ba, &sa, &bb, &sb, u0, warm.is_some())

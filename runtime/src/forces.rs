@@ -216,8 +216,7 @@ pub struct Forces {
     xcand: Vec<u32>,
     /// Their contacts (the overlapping ones), in list order.
     xpairs: Vec<ContactGeom>,
-    /// Per candidate, its contact, key and direction (the warm start in, the next one out).
-    xfound: Vec<Option<ContactGeom>>,
+    /// Per candidate, its key and direction (the warm start in, the next one out).
     xkeys: Vec<u64>,
     xdir: Vec<Vec3>,
     /// Warm starts: the exact candidate pairs of the last committed evaluation (keys
@@ -534,22 +533,25 @@ impl Forces {
         }
         let (sph, pbox) = (world.spheres, world.pbox);
         let (b, table, nmat) = (&world.bodies, world.table, world.nmat);
-        self.xfound.resize(self.xcand.len(), None);
-        self.xcand
-            .par_iter()
-            .zip(self.xfound.par_iter_mut().zip(self.xdir.par_iter_mut()))
-            .with_min_len(64)
-            .for_each(|(&q, (geom, dir))| {
-                let (i, j) = pairs[q as usize];
-                let (i, j) = (i as usize, j as usize);
-                (*geom, *dir) = match pair_props(i, j, sph, b, table, nmat) {
-                    Some(props) => crate::exact::pair(i, j, sph, b, ex, pbox, props, *dir),
-                    None => (None, Vec3::ZERO),
-                };
-            });
-        for geom in &self.xfound {
-            self.xpairs.extend(geom);
-        }
+        // Only the contacts are collected (in candidate order): most candidates are apart,
+        // and a slot per candidate would copy a contact record's worth of bytes for each.
+        let (xcand, xdir, xpairs) = (&self.xcand, &mut self.xdir, &mut self.xpairs);
+        xpairs.par_extend(
+            xcand
+                .par_iter()
+                .zip(xdir.par_iter_mut())
+                .with_min_len(64)
+                .filter_map(|(&q, dir)| {
+                    let (i, j) = pairs[q as usize];
+                    let (i, j) = (i as usize, j as usize);
+                    let (geom, d) = match pair_props(i, j, sph, b, table, nmat) {
+                        Some(props) => crate::exact::pair(i, j, sph, b, ex, pbox, props, *dir),
+                        None => (None, Vec3::ZERO),
+                    };
+                    *dir = d;
+                    geom
+                }),
+        );
     }
 
     /// The warm starts of the exact narrow phase (pair keys ascending, directions), for a
