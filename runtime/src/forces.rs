@@ -874,15 +874,17 @@ unsafe fn chunk(
     for o in np..len {
         let t = base + o;
         let g = gi(o);
-        let geom: ContactGeom = if g < npairs {
-            found.xpairs[g - nsph]
+        // By reference where the record exists already (no copy of it).
+        let owned;
+        let geom: &ContactGeom = if g < npairs {
+            &found.xpairs[g - nsph]
         } else {
             let wc = &found.walls[g - npairs];
             let w = wc.w as usize;
             if wc.exact != NOT_EXACT {
-                found.xwalls[wc.exact as usize]
+                &found.xwalls[wc.exact as usize]
             } else {
-                wall_geom(
+                owned = wall_geom(
                     w,
                     &world.walls[w],
                     wc.s as usize,
@@ -891,7 +893,8 @@ unsafe fn chunk(
                     sph,
                     b,
                     wc.props,
-                )
+                );
+                &owned
             }
         };
         let vals = geom.law_inputs(world.dt);
