@@ -173,6 +173,26 @@ fn gauss_map_pruning_loses_no_axis() {
             .collect();
         shapes.push(body(&pts));
     }
+    // A rounded hull of 100 points on an ellipsoid: more than 64 faces and vertices, so the
+    // edge marks are off and only the Gauss-map test prunes.
+    let pts: Vec<Vec3> = (0..100)
+        .map(|_| {
+            let v = Vec3::new(
+                rng.uniform(-1.0, 1.0),
+                rng.uniform(-1.0, 1.0),
+                rng.uniform(-1.0, 1.0),
+            );
+            let v = v / v.norm();
+            Vec3::new(0.5 * v.x, 0.4 * v.y, 0.3 * v.z)
+        })
+        .collect();
+    let round = body(&pts);
+    assert!(
+        round.faces.len() > 64 && round.vertices.len() > 64,
+        "{} faces",
+        round.faces.len()
+    );
+    shapes.push(round);
     let quat = |rng: &mut Rng| {
         let v = Vec3::new(
             rng.uniform(-3.0, 3.0),
@@ -310,4 +330,66 @@ fn contacts_are_symmetric_in_the_order_of_the_bodies() {
     let y = poly_poly(&b, cb, qb, &a, Vec3::ZERO, qa, None, EdgePairs::Pruned).expect("overlap");
     assert!((x.depth - y.depth).abs() <= 0.02 * x.depth, "{x:?} {y:?}");
     assert!(x.normal.dot(y.normal) < -0.99, "{x:?} {y:?}");
+}
+
+/// Random point clouds, some nearly flat or with repeated points: the hull and its faces are
+/// built or refused with an error, never a panic; a built one is a closed convex polyhedron
+/// (Euler's V − E + F = 2 over merged faces, every face a loop of at least three vertices, all
+/// vertices inside every face plane to 1e-8 of the size: faces merge triangles whose normals
+/// agree to 1e-9, which nearly flat slivers test). Found by this test: a hull point inside a
+/// merged face stayed a vertex (V − E + F = 3); such points are now dropped.
+#[test]
+fn random_clouds_make_valid_polytopes_or_errors() {
+    let mut rng = Rng::new(99);
+    let mut built = 0;
+    for k in 0..300 {
+        let n = 4 + (rng.next_u64() % 27) as usize;
+        let flat = if k % 5 == 0 { 1e-9 } else { 1.0 };
+        let mut pts: Vec<Vec3> = (0..n)
+            .map(|_| {
+                Vec3::new(
+                    rng.uniform(-1.0, 1.0),
+                    rng.uniform(-1.0, 1.0),
+                    flat * rng.uniform(-1.0, 1.0),
+                )
+            })
+            .collect();
+        if k % 7 == 0 {
+            let p = pts[0];
+            pts.push(p);
+        }
+        let Ok(hull) = ConvexPolyhedron::from_points(&pts) else {
+            continue;
+        };
+        let Ok(p) = Polytope::from_hull(&hull, hull.centroid(), Quat::IDENTITY) else {
+            continue;
+        };
+        built += 1;
+        let (v, e, f) = (
+            p.vertices.len() as i64,
+            p.edges.len() as i64,
+            p.faces.len() as i64,
+        );
+        let used: std::collections::BTreeSet<usize> =
+            hull.triangles().iter().flatten().copied().collect();
+        assert_eq!(
+            v - e + f,
+            2,
+            "case {k}: V {v} E {e} F {f}, used {} tris {} loops {:?}",
+            used.len(),
+            hull.triangles().len(),
+            p.faces.iter().map(|f| f.vertices.len()).collect::<Vec<_>>()
+        );
+        for face in &p.faces {
+            assert!(face.vertices.len() >= 3, "case {k}");
+            for x in &p.vertices {
+                assert!(
+                    face.normal.dot(*x) <= face.offset + 1e-8 * p.bounding_radius,
+                    "case {k}: {:e} outside",
+                    (face.normal.dot(*x) - face.offset) / p.bounding_radius
+                );
+            }
+        }
+    }
+    assert!(built > 200, "{built}");
 }

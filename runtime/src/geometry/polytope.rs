@@ -198,6 +198,30 @@ impl Polytope {
                 vertices: lp,
             });
         }
+        // A hull point inside a merged face (coplanar with it) is on no loop: drop it, so that
+        // the vertices are the polyhedron's corners.
+        let mut index = vec![u32::MAX; nv];
+        for f in &faces {
+            for &v in &f.vertices {
+                index[v as usize] = 0;
+            }
+        }
+        let mut kept = Vec::with_capacity(nv);
+        for (i, slot) in index.iter_mut().enumerate() {
+            if *slot == 0 {
+                *slot = kept.len() as u32;
+                kept.push(vertices[i]);
+            }
+        }
+        for f in &mut faces {
+            for v in &mut f.vertices {
+                *v = index[*v as usize];
+            }
+        }
+        for e in &mut edges {
+            e.a = index[e.a as usize];
+            e.b = index[e.b as usize];
+        }
         let inradius = faces.iter().map(|f| f.offset).fold(f64::INFINITY, f64::min);
         // Volume by the divergence theorem: tetrahedra from the origin to the triangles.
         let volume: f64 = triangles
@@ -215,7 +239,7 @@ impl Polytope {
             bounding_radius: size,
             inradius,
             volume_radius,
-            vertices,
+            vertices: kept,
             faces,
             edges,
         })
