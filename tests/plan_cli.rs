@@ -177,6 +177,42 @@ fn polyhedra_get_their_kernels() {
         .unwrap_or_else(|| panic!("no W0309 in {v}"));
     let m = w["message"].as_str().expect("message");
     assert!(m.contains("1.667e-4 m (16.7 % of the inradius)"), "{m}");
+    // A rounded hull of 120 points (a golden-spiral sphere): above 64 vertices, W0310 on
+    // the shape's name.
+    let n = 120;
+    let pts: Vec<String> = (0..n)
+        .map(|k| {
+            let z = 1.0 - 2.0 * (k as f64 + 0.5) / n as f64;
+            let r = (1.0 - z * z).sqrt();
+            let phi = k as f64 * 2.399_963_229_728_653;
+            format!("({:.6}, {:.6}, {:.6}) mm", r * phi.cos(), r * phi.sin(), z)
+        })
+        .collect();
+    let src = case("2 us")
+        .replace(
+            "shape bead = sphere { radius = 1 mm }",
+            &format!(
+                "shape bead = polyhedron {{ vertices = [{}] }}",
+                pts.join(", ")
+            ),
+        )
+        .replace(
+            "spacing = 2.2 mm, count = 200",
+            "spacing = 4.5 mm, count = 20",
+        );
+    let (_, v, _) = plan_json(&src, "poly-round", &[]);
+    let w = v["warnings"]
+        .as_array()
+        .expect("array")
+        .iter()
+        .find(|w| w["code"] == "W0310")
+        .cloned()
+        .unwrap_or_else(|| panic!("no W0310 in {v}"));
+    let m = w["message"].as_str().expect("message");
+    assert!(m.starts_with("polyhedron bead has 120 vertices"), "{m}");
+    let s = w["span"]["start"].as_u64().expect("start") as usize;
+    let e = w["span"]["end"].as_u64().expect("end") as usize;
+    assert_eq!(&src[s..e], "bead", "{w}");
 }
 
 /// An ellipsoid case: the plan names the exact-surface kernels; a superquadric beyond the

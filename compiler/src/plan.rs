@@ -701,6 +701,32 @@ pub fn static_warnings(file: &File, scene: &Scene, plan: &StaticPlan) -> Vec<Dia
             }
             _ => None,
         });
+        if let (ShapeKind::Polyhedron { vertices }, true) = (&sh.kind, used(&sh.name)) {
+            use dem_runtime::geometry::polytope::{MASK_FACES, MASK_VERTS};
+            let poly = dem_runtime::shapes::ShapeInfo::polyhedron(&sh.name, vertices)
+                .ok()
+                .and_then(|info| info.poly);
+            if let Some(p) =
+                poly.filter(|p| p.vertices.len() > MASK_VERTS || p.faces.len() > MASK_FACES)
+            {
+                let span = decl_span(file, "shape", &sh.name).unwrap_or(dts);
+                out.push(
+                    Diagnostic::warning(
+                        "W0310",
+                        format!(
+                            "polyhedron {} has {} vertices and {} faces: above {MASK_VERTS} vertices or {MASK_FACES} faces its contacts test edge pairs without pruning, at a cost growing with the square of its {} edges",
+                            sh.name,
+                            p.vertices.len(),
+                            p.faces.len(),
+                            p.edges.len()
+                        ),
+                        span,
+                        "many faces",
+                    )
+                    .with_help("simplify the hull (fewer points in `vertices` or a decimated mesh), or run it as clump_of(shape, spheres = N)"),
+                );
+            }
+        }
         if let (Some((lo, hi, range)), true) = (sizes, used(&sh.name)) {
             let span = decl_span(file, "shape", &sh.name).unwrap_or(dts);
             let size_name = if range.is_some() {

@@ -327,9 +327,11 @@ pub struct PolyContact {
     pub point: Vec3,
 }
 
-/// Largest vertex count for which edges are pruned by the face-plane marks (one bit per
-/// face of the other body, at most 64 faces).
-const MASK_VERTS: usize = 64;
+/// Largest vertex count for which edges are pruned by the face-plane marks.
+pub const MASK_VERTS: usize = 64;
+
+/// Largest face count for which edges are pruned by the face-plane marks (one bit per face).
+pub const MASK_FACES: usize = 64;
 
 /// Which axis gave the largest separation.
 #[derive(Debug, Clone, Copy)]
@@ -456,8 +458,8 @@ fn sat(
     // The marks (per vertex, the faces it is beyond) are taken after the face tests, from the
     // faces they tested.
     let s_bound = t.norm() - a.inradius - b.inradius;
-    let mask_a = prune && a.vertices.len() <= MASK_VERTS && b.faces.len() <= 64;
-    let mask_b = prune && b.vertices.len() <= MASK_VERTS && a.faces.len() <= 64;
+    let mask_a = prune && a.vertices.len() <= MASK_VERTS && b.faces.len() <= MASK_FACES;
+    let mask_b = prune && b.vertices.len() <= MASK_VERTS && a.faces.len() <= MASK_FACES;
     // Face culling: b contains the ball of its inradius about its centre t, so the
     // separation of a's face f is at most n_f · t − offset_f − r_b; a face whose bound is
     // below the best separation found cannot win (and likewise for b's faces against a's
