@@ -1,6 +1,6 @@
 //! Cost of one polyhedron–polyhedron contact (`geometry::polytope::poly_poly`) for the
 //! icosahedra of `cases/settle_polyhedra.dem` (or, with `-- dodeca`, the dodecahedra of
-//! `cases/settle_dodecahedra.dem`): random orientations, the second body placed
+//! `cases/settle_dodecahedra.dem`; with `-- round`, a 120-vertex hull of a sphere): random orientations, the second body placed
 //! along a random direction at the distance where the two overlap by 1 % of the inradius
 //! (10 % with `-- deep`), timed over many calls; also the time of the
 //! unpruned reference (every face and edge pair) on the same pairs.
@@ -35,6 +35,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             pts.push(Vec3::new(a * g, 0.0, b / g));
         }
         pts = pts.iter().map(|p| *p * 0.66148e-3).collect();
+    }
+    // `-- round`: a hull of 120 points on a sphere of radius 1 mm (golden spiral).
+    if std::env::args().any(|a| a == "round") {
+        let n = 120;
+        pts = (0..n)
+            .map(|k| {
+                let z = 1.0 - 2.0 * (k as f64 + 0.5) / n as f64;
+                let r = (1.0 - z * z).sqrt();
+                let phi = k as f64 * 2.399_963_229_728_653;
+                Vec3::new(r * phi.cos(), r * phi.sin(), z) * 1e-3
+            })
+            .collect();
     }
     let hull = ConvexPolyhedron::from_points(&pts)?;
     let ico = Polytope::from_hull(&hull, hull.centroid(), Quat::IDENTITY)?;

@@ -210,6 +210,7 @@ fn polyhedra_get_their_kernels() {
         .unwrap_or_else(|| panic!("no W0310 in {v}"));
     let m = w["message"].as_str().expect("message");
     assert!(m.starts_with("polyhedron bead has 120 vertices"), "{m}");
+    assert!(m.contains("the cost of its contacts grows"), "{m}");
     let s = w["span"]["start"].as_u64().expect("start") as usize;
     let e = w["span"]["end"].as_u64().expect("end") as usize;
     assert_eq!(&src[s..e], "bead", "{w}");

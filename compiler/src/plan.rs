@@ -40,6 +40,10 @@ pub const EXACT_BLOCKINESS_LIMIT: f64 = 8.0;
 /// smallest semi-axis (the error is L²/(2R)).
 pub const CYLINDER_FLAT_WARN: f64 = 0.01;
 
+/// W0310 above this many polyhedron vertices: the cost of its contacts grows with the vertex
+/// and face counts (`examples/poly_sat.rs -- round`, docs/performance.md).
+pub const POLY_VERTS_WARN: usize = 64;
+
 /// One simplification the compiler made, and why.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Reduction {
@@ -702,23 +706,19 @@ pub fn static_warnings(file: &File, scene: &Scene, plan: &StaticPlan) -> Vec<Dia
             _ => None,
         });
         if let (ShapeKind::Polyhedron { vertices }, true) = (&sh.kind, used(&sh.name)) {
-            use dem_runtime::geometry::polytope::{MASK_FACES, MASK_VERTS};
             let poly = dem_runtime::shapes::ShapeInfo::polyhedron(&sh.name, vertices)
                 .ok()
                 .and_then(|info| info.poly);
-            if let Some(p) =
-                poly.filter(|p| p.vertices.len() > MASK_VERTS || p.faces.len() > MASK_FACES)
-            {
+            if let Some(p) = poly.filter(|p| p.vertices.len() > POLY_VERTS_WARN) {
                 let span = decl_span(file, "shape", &sh.name).unwrap_or(dts);
                 out.push(
                     Diagnostic::warning(
                         "W0310",
                         format!(
-                            "polyhedron {} has {} vertices and {} faces: above {MASK_VERTS} vertices or {MASK_FACES} faces its contacts test edge pairs without pruning, at a cost growing with the square of its {} edges",
+                            "polyhedron {} has {} vertices and {} faces: the cost of its contacts grows with both (support functions over every vertex, bounds over every face; a 120-vertex hull measured 5× an icosahedron's)",
                             sh.name,
                             p.vertices.len(),
                             p.faces.len(),
-                            p.edges.len()
                         ),
                         span,
                         "many faces",

@@ -327,11 +327,9 @@ pub struct PolyContact {
     pub point: Vec3,
 }
 
-/// Largest vertex count for which edges are pruned by the face-plane marks.
-pub const MASK_VERTS: usize = 64;
-
-/// Largest face count for which edges are pruned by the face-plane marks (one bit per face).
-pub const MASK_FACES: usize = 64;
+/// Largest number of tested faces of one body whose planes mark the other's vertices (one
+/// bit each; the faces tested are the few that face the other body).
+const MARK_BITS: usize = 64;
 
 /// Which axis gave the largest separation.
 #[derive(Debug, Clone, Copy)]
@@ -415,15 +413,17 @@ fn argmax(values: impl Iterator<Item = f64>) -> usize {
     best.0
 }
 
-/// Sets bit k of `marks[i]` for each vertex i of `verts` farther than `lim` outside plane k
-/// (index, normal, offset) of `planes`.
+/// Sets bit k of `marks[i]` for each vertex i of `verts` farther than `lim` outside the k-th
+/// plane (normal, offset) of `planes` (at most [`MARK_BITS`] of them).
 fn mark_beyond(
-    marks: &mut [u64; MASK_VERTS],
+    marks: &mut Vec<u64>,
     verts: &[Vec3],
-    planes: impl Iterator<Item = (usize, Vec3, f64)>,
+    planes: impl Iterator<Item = (Vec3, f64)>,
     lim: f64,
 ) {
-    for (k, n, off) in planes {
+    marks.clear();
+    marks.resize(verts.len(), 0);
+    for (k, (n, off)) in planes.take(MARK_BITS).enumerate() {
         for (v, m) in verts.iter().zip(marks.iter_mut()) {
             if n.dot(*v) - off > lim {
                 *m |= 1 << k;
@@ -458,8 +458,7 @@ fn sat(
     // The marks (per vertex, the faces it is beyond) are taken after the face tests, from the
     // faces they tested.
     let s_bound = t.norm() - a.inradius - b.inradius;
-    let mask_a = prune && a.vertices.len() <= MASK_VERTS && b.faces.len() <= MASK_FACES;
-    let mask_b = prune && b.vertices.len() <= MASK_VERTS && a.faces.len() <= MASK_FACES;
+    let (mask_a, mask_b) = (prune, prune);
     // Face culling: b contains the ball of its inradius about its centre t, so the
     // separation of a's face f is at most n_f · t − offset_f − r_b; a face whose bound is
     // below the best separation found cannot win (and likewise for b's faces against a's
@@ -483,7 +482,8 @@ fn sat(
     let first_b = argmax(b.faces.iter().enumerate().map(|(k, f)| bound_b(k, f)));
     // Faces whose full test ran (bit 63 also for any beyond it): the marks below come from
     // their planes only, which face the other body (the others mark few vertices).
-    let (mut visited_a, mut visited_b) = (0u64, 0u64);
+    sc.visit_a.clear();
+    sc.visit_b.clear();
     let mut best_a = (f64::NEG_INFINITY, 0);
     let order_a = std::iter::once(first_a).chain((0..a.faces.len()).filter(|&k| k != first_a));
     for k in order_a {
@@ -491,7 +491,7 @@ fn sat(
         if bound_a(f) <= best_a.0 {
             continue;
         }
-        visited_a |= 1 << k.min(63);
+        sc.visit_a.push(k as u32);
         let mut lo = f64::INFINITY;
         for v in vb.iter() {
             let h = f.normal.dot(*v) - f.offset;
@@ -515,7 +515,7 @@ fn sat(
         }
         let n = nb[k];
         let off = f.offset + n.dot(t);
-        visited_b |= 1 << k.min(63);
+        sc.visit_b.push(k as u32);
         let mut lo = f64::INFINITY;
         for v in a.vertices.iter() {
             let h = n.dot(*v) - off;
@@ -549,20 +549,21 @@ fn sat(
     let mut found = None;
     for (pass, &lim) in passes.iter().enumerate() {
         let (vb, nb) = (&sc.vb, &sc.nb);
-        let mut beyond_a = [0u64; MASK_VERTS];
-        let mut beyond_b = [0u64; MASK_VERTS];
         if mask_a {
-            let planes = (0..b.faces.len())
-                .filter(|&k| visited_b >> k & 1 == 1)
-                .map(|k| (k, nb[k], b.faces[k].offset + nb[k].dot(t)));
-            mark_beyond(&mut beyond_a, &a.vertices, planes, lim);
+            let planes = sc.visit_b.iter().map(|&k| {
+                let k = k as usize;
+                (nb[k], b.faces[k].offset + nb[k].dot(t))
+            });
+            mark_beyond(&mut sc.beyond_a, &a.vertices, planes, lim);
         }
         if mask_b {
-            let planes = (0..a.faces.len())
-                .filter(|&k| visited_a >> k & 1 == 1)
-                .map(|k| (k, a.faces[k].normal, a.faces[k].offset));
-            mark_beyond(&mut beyond_b, vb, planes, lim);
+            let planes = sc.visit_a.iter().map(|&k| {
+                let f = &a.faces[k as usize];
+                (f.normal, f.offset)
+            });
+            mark_beyond(&mut sc.beyond_b, vb, planes, lim);
         }
+        let (beyond_a, beyond_b) = (&sc.beyond_a, &sc.beyond_b);
         // a's edges that survive the marks, with what the Gauss-map test needs, once per pair.
         sc.ea.clear();
         for (ka, ea) in a.edges.iter().enumerate() {
@@ -719,6 +720,12 @@ struct EdgeA {
 /// Polygons of the clipping, kept per thread so that a contact allocates nothing.
 #[derive(Default)]
 struct Scratch {
+    /// Faces of each body whose full test ran (they face the other body).
+    visit_a: Vec<u32>,
+    visit_b: Vec<u32>,
+    /// Per vertex of each body, the tested faces of the other that it lies beyond.
+    beyond_a: Vec<u64>,
+    beyond_b: Vec<u64>,
     /// The first body's edges that may carry the axis.
     ea: Vec<EdgeA>,
     /// The second body's vertices in the first body's frame.
