@@ -42,42 +42,6 @@ fn icosahedron(r: f64) -> ShapeKind {
     ShapeKind::Polyhedron { vertices }
 }
 
-/// One particle per shape on a line along x, one material, no gravity.
-fn scene_of(shapes: Vec<ShapeKind>, young: f64, half: f64) -> Scene {
-    let mut sc = scene(
-        vec![material("glass", 2500.0, young, 0.3)],
-        1e-3,
-        &[[0, 0]],
-        half,
-    );
-    let n = shapes.len();
-    sc.shapes = shapes
-        .into_iter()
-        .enumerate()
-        .map(|(k, kind)| Shape {
-            name: format!("s{k}"),
-            kind,
-        })
-        .collect();
-    for k in 0..n {
-        let x = -half + (k as f64 + 0.5) * 2.0 * half / n as f64;
-        let mut g = lattice_group(
-            k,
-            0,
-            Aabb {
-                min: [x - 0.01 * half, -0.01 * half, -0.01 * half],
-                max: [x + 0.01 * half, 0.01 * half, 0.01 * half],
-            },
-            half,
-            0.0,
-            1,
-        );
-        g.name = format!("g{k}");
-        sc.groups.push(g);
-    }
-    sc
-}
-
 #[test]
 fn mass_properties_of_a_cube_and_an_icosahedron() {
     // Cube of side a: V = a³, I = m a²/6 about every axis through the centre.
@@ -336,33 +300,14 @@ fn a_cube_rests_on_a_mesh_floor() {
     let mut sc = scene_of(vec![cube(h)], young, 0.02);
     sc.gravity = [0.0, 0.0, -9.81];
     let z0 = -0.015;
-    let dir = scratch("poly-mesh-floor");
     let (p, q) = (-0.01, 0.01);
-    let mut stl = String::from("solid f\n");
-    for t in [
-        [[p, p, z0], [q, p, z0], [q, q, z0]],
-        [[p, p, z0], [q, q, z0], [p, q, z0]],
-    ] {
-        stl.push_str("facet normal 0 0 1\nouter loop\n");
-        for v in t {
-            stl.push_str(&format!("vertex {} {} {}\n", v[0], v[1], v[2]));
-        }
-        stl.push_str("endloop\nendfacet\n");
-    }
-    stl.push_str("endsolid f\n");
-    let path = dir.join("floor.stl");
-    std::fs::write(&path, stl).expect("write stl");
-    sc.walls.push(Wall {
-        name: "floor".into(),
-        kind: WallKind::Mesh {
-            path: path.to_string_lossy().into_owned(),
-            scale: 1.0,
-        },
-        material: 0,
-        motion: None,
-        moving_from_start: false,
-        remove_at: None,
-    });
+    sc.walls.push(mesh_wall(
+        "poly-mesh-floor",
+        &[
+            [[p, p, z0], [q, p, z0], [q, q, z0]],
+            [[p, p, z0], [q, q, z0], [p, q, z0]],
+        ],
+    ));
     let mut sim = Simulation::new(
         &sc,
         vec![hertz_mindlin(0.3, 0.5)],

@@ -84,3 +84,67 @@ pub fn scratch(name: &str) -> std::path::PathBuf {
     std::fs::create_dir_all(&d).expect("scratch folder");
     d
 }
+
+/// A scene of `shapes`, one material, one interaction, no gravity; one group per
+/// (shape, lattice region) with one particle each.
+pub fn scene_of(shapes: Vec<ShapeKind>, young: f64, half: f64) -> Scene {
+    let mut sc = scene(
+        vec![material("glass", 2500.0, young, 0.3)],
+        1e-3,
+        &[[0, 0]],
+        half,
+    );
+    let n = shapes.len();
+    sc.shapes = shapes
+        .into_iter()
+        .enumerate()
+        .map(|(k, kind)| Shape {
+            name: format!("s{k}"),
+            kind,
+        })
+        .collect();
+    for k in 0..n {
+        let x = -half + (k as f64 + 0.5) * 2.0 * half / n as f64;
+        let mut g = lattice_group(
+            k,
+            0,
+            Aabb {
+                min: [x - 0.01 * half, -0.01 * half, -0.01 * half],
+                max: [x + 0.01 * half, 0.01 * half, 0.01 * half],
+            },
+            half,
+            0.0,
+            1,
+        );
+        g.name = format!("g{k}");
+        sc.groups.push(g);
+    }
+    sc
+}
+
+/// A triangle-mesh wall of the given triangles (an ASCII STL written to a scratch folder).
+pub fn mesh_wall(name: &str, tris: &[[[f64; 3]; 3]]) -> Wall {
+    let dir = scratch(name);
+    let mut stl = String::from("solid m\n");
+    for t in tris {
+        stl.push_str("facet normal 0 0 0\nouter loop\n");
+        for v in t {
+            stl.push_str(&format!("vertex {} {} {}\n", v[0], v[1], v[2]));
+        }
+        stl.push_str("endloop\nendfacet\n");
+    }
+    stl.push_str("endsolid m\n");
+    let path = dir.join("m.stl");
+    std::fs::write(&path, stl).expect("write stl");
+    Wall {
+        name: name.into(),
+        kind: WallKind::Mesh {
+            path: path.to_string_lossy().into_owned(),
+            scale: 1.0,
+        },
+        material: 0,
+        motion: None,
+        moving_from_start: false,
+        remove_at: None,
+    }
+}
