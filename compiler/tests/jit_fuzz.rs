@@ -155,27 +155,14 @@ fn check(src: &str, seed: u64) -> Result<(), TestCaseError> {
     Ok(())
 }
 
-/// Cases per run: 200 by default; `DEM_FUZZ_CASES=N` for a longer campaign.
-fn cases() -> u32 {
-    std::env::var("DEM_FUZZ_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(200)
-}
-
-/// A fixed seed in CI so that a run is reproducible; `DEM_FUZZ_RANDOM=1` draws a fresh one.
-fn rng_seed() -> proptest::test_runner::RngSeed {
-    if std::env::var_os("DEM_FUZZ_RANDOM").is_some() {
-        proptest::test_runner::RngSeed::Random
-    } else {
-        proptest::test_runner::RngSeed::Fixed(0x5eed_d3a1)
-    }
-}
+#[path = "../../tests/support/fuzz.rs"]
+mod fuzz;
+use fuzz::{fuzz_cases, fuzz_seed};
 
 proptest! {
     #![proptest_config(ProptestConfig {
-        cases: cases(),
-        rng_seed: rng_seed(),
+        cases: fuzz_cases(200),
+        rng_seed: fuzz_seed(),
         failure_persistence: None,
         ..ProptestConfig::default()
     })]

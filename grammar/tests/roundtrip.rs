@@ -401,22 +401,9 @@ fn case() -> impl Strategy<Value = String> {
     prop::collection::vec(item(), 0..6).prop_map(|items| items.join("\n") + "\n")
 }
 
-/// Cases per run: `default` unless `DEM_FUZZ_CASES=N` asks for a longer campaign.
-fn fuzz_cases(default: u32) -> u32 {
-    std::env::var("DEM_FUZZ_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
-
-/// A fixed seed so that CI is reproducible; `DEM_FUZZ_RANDOM=1` draws a fresh one.
-fn fuzz_seed() -> proptest::test_runner::RngSeed {
-    if std::env::var_os("DEM_FUZZ_RANDOM").is_some() {
-        proptest::test_runner::RngSeed::Random
-    } else {
-        proptest::test_runner::RngSeed::Fixed(0x5eed_d3a1)
-    }
-}
+#[path = "../../tests/support/fuzz.rs"]
+mod fuzz;
+use fuzz::{fuzz_cases, fuzz_seed};
 
 proptest! {
     #![proptest_config(ProptestConfig { cases: fuzz_cases(384), rng_seed: fuzz_seed(), failure_persistence: None, ..ProptestConfig::default() })]

@@ -464,11 +464,6 @@ impl ShapeInfo {
         self.exact.is_some() || self.poly.is_some()
     }
 
-    /// Radius of the sphere of the same volume, m (the Hertz radius a polyhedron presents).
-    pub fn volume_radius(&self) -> f64 {
-        (3.0 * self.volume / (4.0 * std::f64::consts::PI)).cbrt()
-    }
-
     /// A shape no particle group uses: kept so that shape indices stay valid, never
     /// instantiated.
     pub fn unused(shape: &Shape) -> ShapeInfo {

@@ -548,33 +548,39 @@ fn pile(kind: ShapeKind) -> Scene {
     sc
 }
 
-/// Ellipsoids resume bit for bit: the warm starts of their Newton ascents are part of the
-/// checkpoint, and keyed by pair, so the neighbour list's rebuild at load changes nothing.
-#[test]
-fn ellipsoids_resume_bit_for_bit() {
-    let sc = ellipsoid_pile();
+/// Runs `sc` for 6 000 steps in one piece and split at step 3 777 through a checkpoint
+/// (under the scratch folder `name`), and asserts that both end in the same bits; the pile
+/// must see pair contacts.
+fn split_run_equals_whole(sc: &Scene, name: &str) {
     let law = || vec![hertz_mindlin(0.5, 0.5)];
     let dt = 2e-6;
-    let mut a = Simulation::new(&sc, law(), dt, Path::new(".")).unwrap();
+    let mut a = Simulation::new(sc, law(), dt, Path::new(".")).unwrap();
     let mut touched = 0;
     for _ in 0..6000 {
         a.step().unwrap();
         touched += a.stats().contacts;
     }
     assert!(touched > 300, "pair contacts over the run: {touched}");
-    let dir = scratch("exact-resume");
-    let mut b = Simulation::new(&sc, law(), dt, Path::new(".")).unwrap();
+    let dir = scratch(name);
+    let mut b = Simulation::new(sc, law(), dt, Path::new(".")).unwrap();
     for _ in 0..3777 {
         b.step().unwrap();
     }
-    let ckpt = dir.join("e.ckpt");
+    let ckpt = dir.join("split.ckpt");
     b.write_checkpoint(&ckpt).unwrap();
     drop(b);
-    let mut c = Simulation::resume(&sc, law(), dt, Path::new("."), &ckpt).unwrap();
+    let mut c = Simulation::resume(sc, law(), dt, Path::new("."), &ckpt).unwrap();
     for _ in 3777..6000 {
         c.step().unwrap();
     }
     assert_eq!(state(&a), state(&c));
+}
+
+/// Ellipsoids resume bit for bit: the warm starts of their Newton ascents are part of the
+/// checkpoint, and keyed by pair, so the neighbour list's rebuild at load changes nothing.
+#[test]
+fn ellipsoids_resume_bit_for_bit() {
+    split_run_equals_whole(&ellipsoid_pile(), "exact-resume");
 }
 
 /// Polyhedra (irregular 10-vertex hulls) resume bit for bit: their separating-axis warm
@@ -593,29 +599,7 @@ fn polyhedra_resume_bit_for_bit() {
         [0.9e-3, -0.6e-3, 0.6e-3],
         [-0.8e-3, 0.7e-3, -0.6e-3],
     ];
-    let sc = pile(ShapeKind::Polyhedron { vertices });
-    let law = || vec![hertz_mindlin(0.5, 0.5)];
-    let dt = 2e-6;
-    let mut a = Simulation::new(&sc, law(), dt, Path::new(".")).unwrap();
-    let mut touched = 0;
-    for _ in 0..6000 {
-        a.step().unwrap();
-        touched += a.stats().contacts;
-    }
-    assert!(touched > 300, "pair contacts over the run: {touched}");
-    let dir = scratch("poly-resume");
-    let mut b = Simulation::new(&sc, law(), dt, Path::new(".")).unwrap();
-    for _ in 0..3777 {
-        b.step().unwrap();
-    }
-    let ckpt = dir.join("p.ckpt");
-    b.write_checkpoint(&ckpt).unwrap();
-    drop(b);
-    let mut c = Simulation::resume(&sc, law(), dt, Path::new("."), &ckpt).unwrap();
-    for _ in 3777..6000 {
-        c.step().unwrap();
-    }
-    assert_eq!(state(&a), state(&c));
+    split_run_equals_whole(&pile(ShapeKind::Polyhedron { vertices }), "poly-resume");
 }
 
 /// Two ellipsoids lying on a floor, one on the other in a sheared contact, and a sphere that

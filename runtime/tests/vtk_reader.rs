@@ -227,6 +227,25 @@ fn vtk_frames_and_walls_load_in_the_vtk_reader() {
     assert!(!ok, "a frame with undecodable arrays was accepted");
 }
 
+/// Runs `sc` for 2e-4 s with a VTK series `path` every 1e-4 s (three frames) into `dir`.
+fn write_three_frames(sc: &mut Scene, dir: &Path, path: &str) {
+    sc.schedule.end_time = 2e-4;
+    sc.schedule.outputs = vec![Output {
+        every: 1e-4,
+        kind: OutputKind::Vtk { path: path.into() },
+    }];
+    let mut sim = Simulation::new(sc, vec![hertz_mindlin(0.5, 0.5)], 1e-5, Path::new(".")).unwrap();
+    sim.run_schedule(
+        &RunOptions {
+            out_dir: dir.to_path_buf(),
+            threads: 1,
+            ..Default::default()
+        },
+        &mut |_| {},
+    )
+    .unwrap();
+}
+
 /// Ellipsoids and spheres together: one point per ellipsoid, and the semi-axes and
 /// blockiness arrays a glyph needs, read back by the VTK reader.
 #[test]
@@ -256,24 +275,7 @@ fn ellipsoid_frames_carry_semi_axes_and_blockiness() {
         seed: 3,
     };
     sc.groups.push(grains);
-    sc.schedule.end_time = 2e-4;
-    sc.schedule.outputs = vec![Output {
-        every: 1e-4,
-        kind: OutputKind::Vtk {
-            path: "vtk/e".into(),
-        },
-    }];
-    let mut sim =
-        Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-5, Path::new(".")).unwrap();
-    sim.run_schedule(
-        &RunOptions {
-            out_dir: dir.clone(),
-            threads: 1,
-            ..Default::default()
-        },
-        &mut |_| {},
-    )
-    .unwrap();
+    write_three_frames(&mut sc, &dir, "vtk/e");
     let (ok, items, err) = check(&py, &[dir.join("vtk/e.pvd")]);
     assert!(ok, "the VTK reader rejected the output:\n{err}");
     assert_eq!(items.len(), 3, "{items:?}");
@@ -315,24 +317,7 @@ fn polyhedron_surfaces_load_in_the_vtk_reader() {
     bricks.name = "bricks".into();
     bricks.orientation = OrientationInit::Random { seed: 2 };
     sc.groups.push(bricks);
-    sc.schedule.end_time = 2e-4;
-    sc.schedule.outputs = vec![Output {
-        every: 1e-4,
-        kind: OutputKind::Vtk {
-            path: "vtk/p".into(),
-        },
-    }];
-    let mut sim =
-        Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-5, Path::new(".")).unwrap();
-    sim.run_schedule(
-        &RunOptions {
-            out_dir: dir.clone(),
-            threads: 1,
-            ..Default::default()
-        },
-        &mut |_| {},
-    )
-    .unwrap();
+    write_three_frames(&mut sc, &dir, "vtk/p");
     let (ok, items, err) = check(&py, &[dir.join("vtk/p_shapes.pvd")]);
     assert!(ok, "the VTK reader rejected the output:\n{err}");
     assert_eq!(items.len(), 3, "{items:?}");
