@@ -806,7 +806,7 @@ impl Simulation {
             out.retain(|c| !(exact(c.a) || exact(c.b)));
             walls.retain(|c| !exact(c.a));
             let (xp, xw) = self.forces.exact_contacts();
-            out.extend_from_slice(xp);
+            out.extend(xp.cloned());
             walls.extend_from_slice(xw);
             walls.sort_by_key(|c| c.key);
         }
@@ -821,6 +821,18 @@ impl Simulation {
             self.contacts = self.contacts();
             self.contacts_live = false;
         }
+    }
+
+    /// Turns the skip of candidate pairs known to be apart on or off (on by default; see
+    /// [`crate::exact::Travel`]). The skip changes no result; off, every candidate pair with
+    /// an exact body is tested every step (to show that, and to measure what it saves).
+    pub fn set_separation_skip(&mut self, on: bool) {
+        self.forces.no_skip = !on;
+    }
+
+    /// Candidate pairs with an exact body skipped so far as surely apart.
+    pub fn skipped_pairs(&self) -> u64 {
+        self.forces.skipped
     }
 
     /// The law state of the contact with `key` (see [`ContactGeom::key`]), if it is in contact.

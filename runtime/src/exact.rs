@@ -183,6 +183,22 @@ impl Body<'_> {
     }
 }
 
+/// A pair found apart: the direction to start from next time and, where it was evaluated,
+/// the gap along it.
+#[derive(Debug, Clone, Copy)]
+struct Apart {
+    dir: Vec3,
+    /// The gap of the two bodies' support functions along `dir` (positive), or 0 where the
+    /// search ended apart without it.
+    gap: f64,
+}
+
+impl Apart {
+    fn direction(dir: Vec3) -> Apart {
+        Apart { dir, gap: 0.0 }
+    }
+}
+
 /// The contact of two smooth bodies (spheres, ellipsoids, superquadrics): ellipsoids (spheres
 /// included) through their world shape matrices, the rest through the superquadric formulas
 /// in the body frame.
@@ -193,7 +209,7 @@ fn smooth_pair(
     sb: &Superquadric,
     u0: Vec3,
     warm: bool,
-) -> Result<ContactGeometry, Vec3> {
+) -> Result<ContactGeometry, Apart> {
     let scale = ba.cap + bb.cap;
     match (sa.is_ellipsoid(), sb.is_ellipsoid()) {
         (true, true) => solve(&ba.world(sa), &bb.world(sb), u0, warm, scale),
@@ -300,7 +316,7 @@ fn smooth_poly(
     }
 }
 
-/// The signed distance of `a` and `b` from the direction `u0`: `Err(u)` when `u0` (or, for a
+/// The signed distance of `a` and `b` from the direction `u0`: `Err` when `u0` (or, for a
 /// cold start, the search) shows them apart, with the direction to start from next time.
 fn solve<A: Convex, B: Convex>(
     a: &A,
@@ -308,10 +324,10 @@ fn solve<A: Convex, B: Convex>(
     u0: Vec3,
     warm: bool,
     scale: f64,
-) -> Result<ContactGeometry, Vec3> {
+) -> Result<ContactGeometry, Apart> {
     let (g0, wa, wb) = contact_sq::gap(a, b, u0);
     if g0 > 0.0 {
-        return Err(u0);
+        return Err(Apart { dir: u0, gap: g0 });
     }
     let c = if warm {
         contact_sq::newton_from(a, b, (u0, g0, wa, wb), scale, NEWTON_TOL)
@@ -321,15 +337,26 @@ fn solve<A: Convex, B: Convex>(
     // A NaN distance goes on as a contact: its force is then non-finite and the monitor
     // stops the run with the cause, instead of the pair silently passing through.
     if c.distance >= 0.0 {
-        Err(c.normal)
+        Err(Apart::direction(c.normal))
     } else {
         Ok(c)
     }
 }
 
+/// What the narrow phase found for a candidate pair.
+#[derive(Debug, Clone)]
+pub struct PairResult {
+    /// The contact, if the bodies overlap.
+    pub contact: Option<ContactGeom>,
+    /// The direction to start from next step (from i's body towards j's).
+    pub dir: Vec3,
+    /// When apart: the positive gap along `dir` (the bodies are separated along it until
+    /// they have moved that far between them), else 0.
+    pub gap: f64,
+}
+
 /// The contact of the candidate pair of spheres `i` < `j` (at least one exact), warm-started
-/// from the direction `warm` (from i's body towards j's; zero for none). Returns the contact,
-/// if the bodies overlap, and the direction to start from next step.
+/// from the direction `warm` (from i's body towards j's; zero for none).
 #[allow(clippy::too_many_arguments)]
 pub fn pair(
     i: usize,
@@ -340,7 +367,12 @@ pub fn pair(
     pbox: &PeriodicBox,
     props: PairProps,
     warm: Vec3,
-) -> (Option<ContactGeom>, Vec3) {
+) -> PairResult {
+    let apart = |a: Apart| PairResult {
+        contact: None,
+        dir: a.dir,
+        gap: a.gap,
+    };
     let d = pbox.min_image(sph.pos[i] - sph.pos[j]);
     let ca = sph.pos[i];
     let cb = ca - d;
@@ -360,8 +392,9 @@ pub fn pair(
         if sa.is_ellipsoid() && sb.is_ellipsoid() {
             let ha = ba.orientation.rotate_inv(u).mul_elem(sa.semi_axes).norm();
             let hb = bb.orientation.rotate_inv(u).mul_elem(sb.semi_axes).norm();
-            if -u.dot(d) - ha - hb > 0.0 {
-                return (None, u);
+            let gap = -u.dot(d) - ha - hb;
+            if gap > 0.0 {
+                return apart(Apart { dir: u, gap });
             }
         }
     }
@@ -369,11 +402,11 @@ pub fn pair(
         (Surface::Smooth(sa), Surface::Smooth(sb)) => {
             smooth_pair(&ba, &sa, &bb, &sb, u0, warm.is_some())
         }
-        _ => poly_pair(&ba, &bb, warm, u0),
+        _ => poly_pair(&ba, &bb, warm, u0).map_err(Apart::direction),
     };
     let c = match found {
         Ok(c) => c,
-        Err(u) => return (None, u),
+        Err(a) => return apart(a),
     };
     let n = -c.normal;
     let overlap = -c.distance;
@@ -405,7 +438,11 @@ pub fn pair(
         lever_b,
         ratio: overlap / ba.size.min(bb.size),
     };
-    (Some(geom), c.normal)
+    PairResult {
+        contact: Some(geom),
+        dir: c.normal,
+        gap: 0.0,
+    }
 }
 
 /// The plane a wall presents to an exact body centred at `x`: a point on it and the unit
@@ -530,4 +567,89 @@ fn plane_contact(
         lever_b: Vec3::ZERO,
         ratio: overlap / body.size,
     })
+}
+
+/// A bound, per sphere, on how far any point of its body has moved since the run began: the
+/// sum over evaluations of the centre's displacement plus, for a body of its own surface,
+/// the chord 2 sin(θ/2)·r swept at the bounding radius r by its turn θ.
+///
+/// It lets the narrow phase skip a pair that was apart: if the gap along a direction u was
+/// g > 0, every support function along u has since moved by at most its body's travel, so
+/// the gap along u is still positive while the two travels grew by less than g, and the
+/// warm test would reject the pair with the same u (the skip changes no result). The
+/// conservative advancement of collision detection, applied to a neighbour-list pair.
+#[derive(Debug, Default, Clone)]
+pub struct Travel {
+    /// Per sphere, the travel bound, m (grows by at least the true travel: see
+    /// [`Travel::update`]).
+    pub travel: Vec<f64>,
+    pos: Vec<Vec3>,
+    quat: Vec<Quat>,
+    /// Counts restarts (a change of the sphere count, or an explicit [`Travel::restart`]):
+    /// budgets recorded under another epoch are void.
+    pub epoch: u64,
+}
+
+impl Travel {
+    /// Forgets the bounds (budgets recorded before are then void).
+    pub fn restart(&mut self) {
+        self.travel.clear();
+        self.pos.clear();
+        self.quat.clear();
+    }
+
+    /// Adds the motion since the last update.
+    pub fn update(&mut self, sph: &Spheres, ex: &Exact) {
+        let n = sph.len();
+        let quat_of = |s: usize| -> Quat {
+            if ex.is_exact(sph, s) {
+                ex.quat[sph.owner[s] as usize]
+            } else {
+                // A plain sphere is the same whatever its turn: only its centre counts.
+                Quat::IDENTITY
+            }
+        };
+        if self.travel.len() != n {
+            self.travel = vec![0.0; n];
+            self.pos = sph.pos.clone();
+            self.quat = (0..n).map(quat_of).collect();
+            self.epoch += 1;
+            return;
+        }
+        for s in 0..n {
+            let (p, q) = (sph.pos[s], quat_of(s));
+            // |vec(q q̄₀)| = sin(θ/2) for unit quaternions.
+            let q0 = self.quat[s];
+            let turn = Vec3::new(q.x, q.y, q.z) * q0.w
+                - Vec3::new(q0.x, q0.y, q0.z) * q.w
+                - Vec3::new(q.x, q.y, q.z).cross(Vec3::new(q0.x, q0.y, q0.z));
+            let step = (p - self.pos[s]).norm() + 2.0 * turn.norm() * sph.radius[s];
+            // Rounding: the step is widened by far more than its relative error, and the
+            // sum grows by more than half an ulp of itself each time, so that no rounding of
+            // the addition can make it fall short of the true travel.
+            let t = self.travel[s];
+            self.travel[s] = t + step * (1.0 + 1e-12) + 4e-16 * t;
+            self.pos[s] = p;
+            self.quat[s] = q;
+        }
+    }
+
+    /// The budget a pair of spheres `i`, `j` apart by `gap` along some direction gets: it
+    /// may be skipped while their travels sum to less.
+    #[inline]
+    pub fn budget(&self, sph: &Spheres, i: usize, j: usize, gap: f64) -> f64 {
+        let t = self.travel[i] + self.travel[j];
+        let size = sph.radius[i] + sph.radius[j];
+        let far = |v: Vec3| v.x.abs().max(v.y.abs()).max(v.z.abs());
+        let reach = far(sph.pos[i]) + far(sph.pos[j]);
+        // A margin over the rounding of the gap, then and when it would be evaluated again
+        // (a few ulps of the coordinates and of the sizes), and of the sum of travels.
+        t + gap - 1e-10 * size - 1e-14 * reach - 1e-15 * t
+    }
+
+    /// Whether a pair with `budget` is still surely apart along its direction.
+    #[inline]
+    pub fn still_apart(&self, i: usize, j: usize, budget: f64) -> bool {
+        self.travel[i] + self.travel[j] < budget
+    }
 }

@@ -34,7 +34,7 @@ use crate::contact::{
     pair_props, pair_touch, sphere_wall_hits, wall_geom, Bodies, ContactGeom, ContactSet,
     PairProps, CHUNK,
 };
-use crate::exact::Exact;
+use crate::exact::{Exact, Travel};
 use crate::grid::{NeighborList, PeriodicBox};
 use crate::law::{ContactLaw, CONTACT_INPUT_COLUMNS, CONTACT_OUTPUT_COLUMNS};
 use crate::math::Vec3;
@@ -236,11 +236,44 @@ pub struct Outcome {
 struct Found<'a> {
     touch: &'a [u32],
     /// Pair contacts of exact bodies (after the sphere pairs in contact order).
-    xpairs: &'a [ContactGeom],
+    xpairs: XPairs<'a>,
     walls: &'a [WallContact],
     xwalls: &'a [ContactGeom],
     /// Per interaction, its contacts' global indices; empty with a single interaction.
     items: &'a [Vec<u32>],
+}
+
+/// The exact pair contacts, read in place from the blocks that found them.
+#[derive(Debug, Clone, Copy)]
+struct XPairs<'a> {
+    blocks: &'a [Vec<ContactGeom>],
+    /// `blocks.len() + 1` prefix counts (empty when there are no blocks).
+    start: &'a [u32],
+}
+
+impl<'a> XPairs<'a> {
+    fn len(&self) -> usize {
+        self.start.last().map_or(0, |&n| n as usize)
+    }
+
+    /// Contact `x`; `cursor` (a block index) makes a walk in ascending order constant time.
+    #[inline]
+    fn get(&self, x: usize, cursor: &mut usize) -> &'a ContactGeom {
+        let x = x as u32;
+        let mut k = *cursor;
+        if k >= self.blocks.len() || x < self.start[k] {
+            k = self.start.partition_point(|&s| s <= x) - 1;
+        }
+        while x >= self.start[k + 1] {
+            k += 1;
+        }
+        *cursor = k;
+        &self.blocks[k][(x - self.start[k]) as usize]
+    }
+
+    fn iter(&self) -> impl Iterator<Item = &'a ContactGeom> {
+        self.blocks.iter().flatten()
+    }
 }
 
 /// The reusable buffers of the force evaluation.
@@ -253,10 +286,12 @@ pub struct Forces {
     xblocks: Vec<Vec<u32>>,
     /// Those candidates, in list order.
     xcand: Vec<u32>,
-    /// Their contacts (the overlapping ones), in list order.
-    xpairs: Vec<ContactGeom>,
-    /// Per block of [`EXACT_BLOCK`] candidates, its contacts (reused buffers).
+    /// Per block of [`EXACT_BLOCK`] candidates, its contacts (reused buffers; the first
+    /// `xstart.len() - 1` are this evaluation's), in list order.
     xgeom: Vec<Vec<ContactGeom>>,
+    /// Index of each block's first contact among all the exact pair contacts, and their
+    /// number at the end (the blocks are read in place: no copy into one list).
+    xstart: Vec<u32>,
     /// Per candidate, its key and direction (the warm start in, the next one out).
     xkeys: Vec<u64>,
     xdir: Vec<Vec3>,
@@ -267,6 +302,17 @@ pub struct Forces {
     /// did, bit for bit.
     warm_keys: Vec<u64>,
     warm_dirs: Vec<Vec3>,
+    /// Per warm start, the travel budget under which the pair is surely still apart along
+    /// its direction (0: none; see [`Travel`]), recorded in epoch `budget_epoch` of `travel`.
+    warm_budget: Vec<f64>,
+    xbudget: Vec<f64>,
+    budget_epoch: u64,
+    travel: Travel,
+    /// Whether pairs apart by a known gap are skipped while it lasts (on by default; off
+    /// only to show that the skip changes no result).
+    pub no_skip: bool,
+    /// Candidate pairs skipped so far (see [`Travel`]).
+    pub skipped: u64,
     walls: Vec<WallContact>,
     /// Geometry of the wall contacts of exact bodies.
     xwalls: Vec<ContactGeom>,
@@ -282,8 +328,16 @@ pub struct Forces {
 impl Forces {
     /// The contacts of exact bodies found by the last evaluation: pairs (in list order),
     /// then wall contacts (by wall, then sphere).
-    pub fn exact_contacts(&self) -> (&[ContactGeom], &[ContactGeom]) {
-        (&self.xpairs, &self.xwalls)
+    pub fn exact_contacts(&self) -> (impl Iterator<Item = &ContactGeom>, &[ContactGeom]) {
+        (self.xpairs().iter(), &self.xwalls)
+    }
+
+    /// The exact pair contacts of the last evaluation, in list order.
+    fn xpairs(&self) -> XPairs<'_> {
+        XPairs {
+            blocks: &self.xgeom[..self.xstart.len().saturating_sub(1)],
+            start: &self.xstart,
+        }
     }
 
     /// Evaluates the contact forces of `world` into `sums`, carrying the state of the
@@ -300,7 +354,7 @@ impl Forces {
         self.find_exact_pairs(world);
         self.find_walls(world);
         let nsph = self.touch.len();
-        let npairs = nsph + self.xpairs.len();
+        let npairs = nsph + self.xpairs().len();
         let total = npairs + self.walls.len();
         self.rec.resize(total, ForceRec::default());
         if self.next.len() != nk {
@@ -324,7 +378,11 @@ impl Forces {
                     self.items[pr.interaction as usize].push(g as u32);
                 }
             }
-            for (x, c) in self.xpairs.iter().enumerate() {
+            let xpairs = XPairs {
+                blocks: &self.xgeom[..self.xstart.len().saturating_sub(1)],
+                start: &self.xstart,
+            };
+            for (x, c) in xpairs.iter().enumerate() {
                 self.items[c.interaction as usize].push((nsph + x) as u32);
             }
             for (w, wc) in self.walls.iter().enumerate() {
@@ -355,9 +413,12 @@ impl Forces {
         let first_bad = AtomicUsize::new(usize::MAX);
         // The jobs not yet taken, [front, back), packed as front | back << 32.
         let span = AtomicU64::new((jobs.len() as u64) << 32);
+        let xpairs = XPairs {
+            blocks: &self.xgeom[..self.xstart.len().saturating_sub(1)],
+            start: &self.xstart,
+        };
         let Forces {
             touch,
-            xpairs,
             walls,
             xwalls,
             items,
@@ -473,6 +534,8 @@ impl Forces {
             }
             std::mem::swap(&mut self.warm_keys, &mut self.xkeys);
             std::mem::swap(&mut self.warm_dirs, &mut self.xdir);
+            std::mem::swap(&mut self.warm_budget, &mut self.xbudget);
+            self.budget_epoch = self.travel.epoch;
         }
         let bad = first_bad.into_inner();
         Outcome {
@@ -594,16 +657,21 @@ impl Forces {
     /// The exact narrow phase of the candidates in `xcand` (see [`crate::exact`]), in list
     /// order, warm-started from the last evaluation's directions.
     fn find_exact_pairs(&mut self, world: &World) {
-        self.xpairs.clear();
+        self.xstart.clear();
         let Some(ex) = &world.exact else {
             self.xcand.clear();
             return;
         };
         let pairs = &world.nlist.pairs;
+        let sph = world.spheres;
+        self.travel.update(sph, ex);
+        // Budgets of another epoch of the travels are void.
+        let budgets_valid = self.budget_epoch == self.travel.epoch && !self.no_skip;
         // The warm start of each candidate: a merge of two ascending key lists (the list's
         // pairs are sorted by (i, j)).
         self.xkeys.clear();
         self.xdir.clear();
+        self.xbudget.clear();
         let mut w = 0;
         for &q in &self.xcand {
             let (i, j) = pairs[q as usize];
@@ -615,9 +683,14 @@ impl Forces {
             self.xkeys.push(key);
             self.xdir
                 .push(if found { self.warm_dirs[w] } else { Vec3::ZERO });
+            self.xbudget.push(match self.warm_budget.get(w) {
+                Some(&bud) if found && budgets_valid => bud,
+                _ => 0.0,
+            });
         }
-        let (sph, pbox) = (world.spheres, world.pbox);
+        let pbox = world.pbox;
         let (b, table, nmat) = (&world.bodies, world.table, world.nmat);
+        let travel = &self.travel;
         // Only the contacts are collected (in candidate order): most candidates are apart,
         // and a slot per candidate would copy a contact record's worth of bytes for each.
         // Each block of candidates fills its own reused buffer, and the buffers are joined
@@ -625,31 +698,51 @@ impl Forces {
         // closure, on growing and on joining).
         let nb = self.xcand.len().div_ceil(EXACT_BLOCK);
         self.xgeom.resize_with(nb, Vec::new);
-        let (xcand, xdir) = (&self.xcand, &mut self.xdir);
+        let (xcand, xdir, xbudget) = (&self.xcand, &mut self.xdir, &mut self.xbudget);
+        let skipped = AtomicU64::new(0);
         self.xgeom
             .par_iter_mut()
             .zip(
-                xcand
-                    .par_chunks(EXACT_BLOCK)
-                    .zip(xdir.par_chunks_mut(EXACT_BLOCK)),
+                xcand.par_chunks(EXACT_BLOCK).zip(
+                    xdir.par_chunks_mut(EXACT_BLOCK)
+                        .zip(xbudget.par_chunks_mut(EXACT_BLOCK)),
+                ),
             )
-            .for_each(|(out, (cand, dirs))| {
+            .for_each(|(out, (cand, (dirs, budgets)))| {
                 out.clear();
-                for (&q, dir) in cand.iter().zip(dirs) {
+                let mut skips = 0;
+                for ((&q, dir), budget) in cand.iter().zip(dirs).zip(budgets) {
                     let (i, j) = pairs[q as usize];
                     let (i, j) = (i as usize, j as usize);
-                    let (geom, d) = match pair_props(i, j, sph, b, table, nmat) {
-                        Some(props) => crate::exact::pair(i, j, sph, b, ex, pbox, props, *dir),
-                        None => (None, Vec3::ZERO),
+                    // Apart last time by more than the bodies have moved since: apart along
+                    // the same direction now (the direction and budget carry over).
+                    if *budget > 0.0 && travel.still_apart(i, j, *budget) {
+                        skips += 1;
+                        continue;
+                    }
+                    let Some(props) = pair_props(i, j, sph, b, table, nmat) else {
+                        (*dir, *budget) = (Vec3::ZERO, 0.0);
+                        continue;
                     };
-                    *dir = d;
-                    if let Some(g) = geom {
+                    let found = crate::exact::pair(i, j, sph, b, ex, pbox, props, *dir);
+                    *dir = found.dir;
+                    *budget = if found.gap > 0.0 {
+                        travel.budget(sph, i, j, found.gap)
+                    } else {
+                        0.0
+                    };
+                    if let Some(g) = found.contact {
                         out.push(g);
                     }
                 }
+                skipped.fetch_add(skips, Ordering::Relaxed);
             });
+        self.skipped += skipped.into_inner();
+        let mut at = 0u32;
+        self.xstart.push(0);
         for blk in &self.xgeom[..nb] {
-            self.xpairs.extend_from_slice(blk);
+            at += blk.len() as u32;
+            self.xstart.push(at);
         }
     }
 
@@ -665,6 +758,7 @@ impl Forces {
         if keys.len() != dirs.len() || keys.windows(2).any(|k| k[0] >= k[1]) {
             return None;
         }
+        self.warm_budget = vec![0.0; keys.len()];
         self.warm_keys = keys;
         self.warm_dirs = dirs;
         Some(())
@@ -679,6 +773,9 @@ impl Forces {
             .zip(&self.warm_dirs)
             .filter_map(|(k, d)| map(*k).map(|nk| (nk, *d)))
             .unzip();
+        // Sphere indices changed: the travels start again (and void the budgets).
+        self.warm_budget = vec![0.0; keys.len()];
+        self.travel.restart();
         self.warm_keys = keys;
         self.warm_dirs = dirs;
     }
@@ -851,6 +948,7 @@ unsafe fn chunk(
     let len = CHUNK.min(n - base);
     let nsph = found.touch.len();
     let npairs = nsph + found.xpairs.len();
+    let mut xcursor = 0;
     let items = (!found.items.is_empty()).then(|| found.items[k].as_slice());
     let (sph, b) = (world.spheres, &world.bodies);
     let pairs = &world.nlist.pairs;
@@ -1062,7 +1160,7 @@ unsafe fn chunk(
         // By reference where the record exists already (no copy of it).
         let owned;
         let geom: &ContactGeom = if g < npairs {
-            &found.xpairs[g - nsph]
+            found.xpairs.get(g - nsph, &mut xcursor)
         } else {
             let wc = &found.walls[g - npairs];
             let w = wc.w as usize;

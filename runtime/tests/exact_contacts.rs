@@ -413,3 +413,59 @@ fn elastic_ellipsoids_conserve_energy() {
     );
     assert!(rel(e1, e0) < 5e-3, "energy {e0} → {e1}");
 }
+
+/// The skip of candidate pairs known to be apart (`exact::Travel`: apart along a direction by
+/// more than the bodies have moved since) is exact: ellipsoids, an oblate body and spheres
+/// settling under gravity with friction in a closed box give the same bits with and without
+/// it, over 6 000 steps in which it skips some 14 000 candidate tests (5 000 required).
+#[test]
+fn skipping_pairs_known_apart_changes_no_result() {
+    let young = 1e7;
+    let run = |skip: bool| {
+        let mut sc = scene_of(
+            vec![
+                ellipsoid(2e-3, 1e-3, 1e-3),
+                ellipsoid(1.5e-3, 1e-3, 0.6e-3),
+                ShapeKind::Sphere { radius: 1e-3 },
+            ],
+            young,
+            0.006,
+        );
+        sc.domain.walls = Some(0);
+        sc.gravity = [0.0, 0.0, -9.81];
+        scatter_groups(&mut sc, |_| 4, 0.2, [3, 5, 17]);
+        let mut sim = Simulation::new(
+            &sc,
+            vec![hertz_mindlin(0.5, 0.3)],
+            gas_time_step(young),
+            std::path::Path::new("."),
+        )
+        .expect("simulation");
+        sim.set_separation_skip(skip);
+        let mut contacts = 0;
+        for _ in 0..6000 {
+            sim.step().expect("step");
+            contacts += sim.stats().contacts;
+        }
+        let p = sim.particles();
+        let bits: Vec<u64> = (0..p.len())
+            .flat_map(|i| {
+                let (x, v, q, w) = (p.pos[i], p.vel[i], p.quat[i], p.omega[i]);
+                [
+                    x.x, x.y, x.z, v.x, v.y, v.z, q.w, q.x, q.y, q.z, w.x, w.y, w.z,
+                ]
+            })
+            .map(f64::to_bits)
+            .collect();
+        (bits, sim.skipped_pairs(), contacts)
+    };
+    let (with, skipped, contacts) = run(true);
+    let (without, none, _) = run(false);
+    assert_eq!(none, 0);
+    assert!(
+        contacts > 1000,
+        "too few contacts to test anything: {contacts}"
+    );
+    assert!(skipped > 5000, "the skip hardly acted: {skipped} pairs");
+    assert!(with == without, "the skip changed the result");
+}
