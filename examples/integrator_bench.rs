@@ -1,7 +1,7 @@
 //! The integrator's passes against the particle-by-particle code they replaced (docs/
 //! performance.md, "Round 4"): the fused plain-sphere kick and drift (`kick_drift_plain`,
 //! eight lanes), the second half kick (`kick_keep`) and the kick, drift and free rotation of
-//! anisotropic bodies (`kick_drift`, eight lanes), each timed against a plain loop of the scalar
+//! anisotropic bodies (`kick_drift`, sixteen lanes), each timed against a plain loop of the scalar
 //! formulas on a copy of the same particles, on one thread, best of 200 repetitions of 10
 //! passes. Checks that both give the same bits and prints nanoseconds per particle.
 //!

@@ -50,6 +50,7 @@ use crate::math::{Quat, Vec3};
 use crate::particles::Spheres;
 use crate::shapes::ShapeInfo;
 use crate::walls::{WallGeom, WallState};
+use rayon::prelude::*;
 
 /// Bit set in the history key of a pair contact involving an exact body: such keys sort after
 /// the sphere pairs' (`i << 32 | j`, i < 2³⁰) and before the walls'.
@@ -616,22 +617,28 @@ impl Travel {
             self.epoch += 1;
             return;
         }
-        for s in 0..n {
-            let (p, q) = (sph.pos[s], quat_of(s));
-            // |vec(q q̄₀)| = sin(θ/2) for unit quaternions.
-            let q0 = self.quat[s];
-            let turn = Vec3::new(q.x, q.y, q.z) * q0.w
-                - Vec3::new(q0.x, q0.y, q0.z) * q.w
-                - Vec3::new(q.x, q.y, q.z).cross(Vec3::new(q0.x, q0.y, q0.z));
-            let step = (p - self.pos[s]).norm() + 2.0 * turn.norm() * sph.radius[s];
-            // Rounding: the step is widened by far more than its relative error, and the
-            // sum grows by more than half an ulp of itself each time, so that no rounding of
-            // the addition can make it fall short of the true travel.
-            let t = self.travel[s];
-            self.travel[s] = t + step * (1.0 + 1e-12) + 4e-16 * t;
-            self.pos[s] = p;
-            self.quat[s] = q;
-        }
+        // Parallel: a scene of many spheres and few exact bodies pays this per sphere.
+        self.travel
+            .par_iter_mut()
+            .zip(self.pos.par_iter_mut().zip(self.quat.par_iter_mut()))
+            .enumerate()
+            .with_min_len(4096)
+            .for_each(|(s, (travel, (pos, quat)))| {
+                let (p, q) = (sph.pos[s], quat_of(s));
+                // |vec(q q̄₀)| = sin(θ/2) for unit quaternions.
+                let q0 = *quat;
+                let turn = Vec3::new(q.x, q.y, q.z) * q0.w
+                    - Vec3::new(q0.x, q0.y, q0.z) * q.w
+                    - Vec3::new(q.x, q.y, q.z).cross(Vec3::new(q0.x, q0.y, q0.z));
+                let step = (p - *pos).norm() + 2.0 * turn.norm() * sph.radius[s];
+                // Rounding: the step is widened by far more than its relative error, and the
+                // sum grows by more than the rounding of its two additions each time, so that
+                // it never falls short of the true travel.
+                let t = *travel;
+                *travel = t + step * (1.0 + 1e-12) + 4e-16 * t;
+                *pos = p;
+                *quat = q;
+            });
     }
 
     /// The budget a pair of spheres `i`, `j` apart by `gap` along some direction gets: it

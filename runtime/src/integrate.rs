@@ -174,15 +174,15 @@ fn half_angle(phi: f64) -> (f64, f64) {
 /// fields, so fusing them only reorders independent work. *Why:* the two passes each
 /// streamed about 200 bytes per particle through memory; now it is read and written once.
 ///
-/// Groups of `LANES` anisotropic bodies go through `aniso_lanes` (vectorised), the rest
+/// Groups of `ALANES` anisotropic bodies go through `aniso_lanes` (vectorised), the rest
 /// body by body; both give the same bits.
 pub fn kick_drift(p: &mut Particles, gravity: Vec3, h: f64, dt: f64) {
     blocks(p).for_each(|(((x, v), (f, m)), ((((q, w), l), t), (inertia, iso)))| {
         let n = x.len();
         let mut k = 0;
         while k < n {
-            let end = (k + LANES).min(n);
-            if end - k == LANES && iso[k..end].iter().all(|&i| !i) {
+            let end = (k + ALANES).min(n);
+            if end - k == ALANES && iso[k..end].iter().all(|&i| !i) {
                 let r = k..end;
                 aniso_lanes(
                     AnisoBlock {
@@ -216,7 +216,7 @@ pub fn kick_drift(p: &mut Particles, gravity: Vec3, h: f64, dt: f64) {
     });
 }
 
-/// [`LANES`] anisotropic bodies of a block of [`kick_drift`]: position, velocity, force,
+/// [`ALANES`] anisotropic bodies of a block of [`kick_drift`]: position, velocity, force,
 /// mass; orientation, angular velocity, angular momentum, torque, inertia.
 struct AnisoBlock<'a> {
     x: &'a mut [Vec3],
@@ -230,7 +230,7 @@ struct AnisoBlock<'a> {
     inertia: &'a [Vec3],
 }
 
-/// [`kick_drift_one`] for [`LANES`] anisotropic bodies as one loop over the lanes with no
+/// [`kick_drift_one`] for [`ALANES`] anisotropic bodies as one loop over the lanes with no
 /// branch (the free rotation's series form), which vectorises (AVX-512 or AVX where the CPU
 /// has it). *Why:* the free rotation is a long chain of dependent operations (five turns,
 /// each waiting for the last); one body at a time it took about 100 ns, a fifth of an
@@ -277,20 +277,20 @@ unsafe fn aniso_lanes_avx(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) {
 fn aniso_lanes_body(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) {
     use lane::{Q, V};
     let (x, v, f, m) = (
-        &mut b.x[..LANES],
-        &mut b.v[..LANES],
-        &b.f[..LANES],
-        &b.m[..LANES],
+        &mut b.x[..ALANES],
+        &mut b.v[..ALANES],
+        &b.f[..ALANES],
+        &b.m[..ALANES],
     );
-    let (q, w, l) = (&mut b.q[..LANES], &mut b.w[..LANES], &mut b.l[..LANES]);
-    let (t, inertia) = (&b.t[..LANES], &b.inertia[..LANES]);
+    let (q, w, l) = (&mut b.q[..ALANES], &mut b.w[..ALANES], &mut b.l[..ALANES]);
+    let (t, inertia) = (&b.t[..ALANES], &b.inertia[..ALANES]);
     let g = V::splat(gravity);
     let mass = lane::L::load(|e| m[e]);
     let vel = V::load(v).add(V::load(f).div_l(mass).add(g).mul_s(h));
     let pos = V::load(x).add(vel.mul_s(dt));
     let mom = V::load(l).add(V::load(t).mul_s(h));
     let inert = V::load(inertia);
-    let q_old: [Quat; LANES] = std::array::from_fn(|e| q[e]);
+    let q_old: [Quat; ALANES] = std::array::from_fn(|e| q[e]);
     let (qn, ok) = lane::free_rotation_series(Q::load(q), inert, mom, dt);
     let wn = lane::omega_from_angmom(qn, inert, mom);
     vel.store(v);
@@ -298,7 +298,7 @@ fn aniso_lanes_body(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) {
     mom.store(l);
     qn.store(q);
     wn.store(w);
-    for e in 0..LANES {
+    for e in 0..ALANES {
         if !ok.0[e] {
             q[e] = free_rotation(q_old[e], inertia[e], l[e], dt);
             w[e] = omega_from_angmom(q[e], inertia[e], l[e]);
@@ -306,25 +306,25 @@ fn aniso_lanes_body(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) {
     }
 }
 
-/// Lanes of [`LANES`] values and the vector and quaternion arithmetic of [`crate::math`] on
+/// Lanes of [`ALANES`] values and the vector and quaternion arithmetic of [`crate::math`] on
 /// them, operation for operation (so the same bits as the scalar code, lane by lane): each
 /// operation is a loop over the lanes, which LLVM turns into vector instructions.
 mod lane {
-    use super::LANES;
+    use super::ALANES;
     use crate::math::{Quat, Vec3};
 
     /// One value per lane.
     #[derive(Clone, Copy)]
-    pub struct L(pub [f64; LANES]);
+    pub struct L(pub [f64; ALANES]);
 
     /// One truth value per lane.
     #[derive(Clone, Copy)]
-    pub struct B(pub [bool; LANES]);
+    pub struct B(pub [bool; ALANES]);
 
     impl L {
         #[inline(always)]
         pub fn splat(x: f64) -> L {
-            L([x; LANES])
+            L([x; ALANES])
         }
         #[inline(always)]
         pub fn load(f: impl Fn(usize) -> f64) -> L {
@@ -398,7 +398,7 @@ mod lane {
         }
         #[inline(always)]
         pub fn store(self, s: &mut [Vec3]) {
-            for (e, d) in s.iter_mut().enumerate().take(LANES) {
+            for (e, d) in s.iter_mut().enumerate().take(ALANES) {
                 *d = Vec3::new(self.x.0[e], self.y.0[e], self.z.0[e]);
             }
         }
@@ -466,7 +466,7 @@ mod lane {
         }
         #[inline(always)]
         pub fn store(self, s: &mut [Quat]) {
-            for (e, d) in s.iter_mut().enumerate().take(LANES) {
+            for (e, d) in s.iter_mut().enumerate().take(ALANES) {
                 *d = Quat::new(self.w.0[e], self.x.0[e], self.y.0[e], self.z.0[e]);
             }
         }
@@ -572,7 +572,7 @@ mod lane {
         let lb = q.rotate_inv(l);
         let mut lb = [lb.x, lb.y, lb.z];
         let inertia = [inertia.x, inertia.y, inertia.z];
-        let mut ok = B([true; LANES]);
+        let mut ok = B([true; ALANES]);
         for (k, tau) in [(0, 0.5), (1, 0.5), (2, 1.0), (1, 0.5), (0, 0.5)] {
             let phi = lb[k].div(inertia[k]).mul(L::splat(tau)).mul(L::splat(dt));
             let (c, s, small) = half_angle_series(phi);
@@ -725,6 +725,12 @@ pub fn kick_drift_plain(
 /// Particles per group of the vectorised loops: eight lanes fill an AVX-512 register and
 /// two AVX ones.
 const LANES: usize = 8;
+
+/// Lanes of the anisotropic bodies' pass: two AVX-512 vectors, so that the free rotation's
+/// long chain of dependent operations (five turns, each waiting for the last) runs as two
+/// independent chains that the CPU overlaps. Kick, drift and free rotation of 5 000 bodies
+/// (`examples/integrator_bench`): 58.6 ns per body with 8 lanes, 36.3 with 16, 35.5 with 32.
+const ALANES: usize = 16;
 
 /// The constants of [`kick_drift_plain`].
 struct PlainConsts {
@@ -1148,7 +1154,7 @@ mod tests {
     #[test]
     fn aniso_lanes_match_kick_drift_one() {
         let (g, h, dt) = (Vec3::new(0.0, 0.0, -9.81), 5e-6, 1e-5);
-        for (n, all_aniso) in [(8, true), (1029, true), (2500, false), (13, true)] {
+        for (n, all_aniso) in [(16, true), (1029, true), (2500, false), (21, true)] {
             let mut a = scene(n, 40 + n as u64);
             if all_aniso {
                 a.isotropic.iter_mut().for_each(|i| *i = false);
