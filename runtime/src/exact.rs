@@ -42,6 +42,7 @@
 
 use crate::contact::{Bodies, ContactGeom, PairProps};
 use crate::geometry::contact_sq::{self, ContactGeometry, Convex, Placed, WorldEllipsoid};
+use crate::geometry::ellipsoid_lanes::{self, HasWarmPair, Placement, Warm, WarmPair};
 use crate::geometry::polytope::{self, EdgePairs, PolyContact, Polytope};
 use crate::geometry::sq_poly::{sq_poly, PlacedPolytope, Radii, Search};
 use crate::geometry::superquadric::Superquadric;
@@ -64,7 +65,7 @@ pub fn pair_key(i: u32, j: u32) -> u64 {
 
 /// Tangent-gradient tolerance of the warm-started Newton ascent, relative to the size (see
 /// [`contact_sq::newton_from`]: the gap is then exact to about 1e-16 of the size).
-const NEWTON_TOL: f64 = 1e-8;
+pub const NEWTON_TOL: f64 = 1e-8;
 
 /// The exact surfaces of a scene, as the force evaluation sees them.
 #[derive(Debug, Clone, Copy)]
@@ -356,6 +357,35 @@ pub struct PairResult {
     pub gap: f64,
 }
 
+/// A pair of ellipsoids (spheres included) whose warm start did not separate it: its Newton
+/// ascent is left to [`ellipsoid_lanes`], which takes many pairs at once.
+#[derive(Debug, Clone, Copy)]
+pub struct Pending {
+    /// The ascent's input.
+    pub warm: WarmPair,
+    i: u32,
+    j: u32,
+    /// The caller's index for the pair.
+    pub slot: u32,
+    caps: (f64, f64),
+    /// The smaller body's size (for the overlap ratio).
+    size: f64,
+    props: PairProps,
+}
+
+impl Pending {
+    /// The pair's spheres (i, j).
+    pub fn pair(&self) -> (usize, usize) {
+        (self.i as usize, self.j as usize)
+    }
+}
+
+impl HasWarmPair for Pending {
+    fn warm_pair(&self) -> &WarmPair {
+        &self.warm
+    }
+}
+
 /// The contact of the candidate pair of spheres `i` < `j` (at least one exact), warm-started
 /// from the direction `warm` (from i's body towards j's; zero for none).
 #[allow(clippy::too_many_arguments)]
@@ -369,10 +399,37 @@ pub fn pair(
     props: PairProps,
     warm: Vec3,
 ) -> PairResult {
-    let apart = |a: Apart| PairResult {
-        contact: None,
-        dir: a.dir,
-        gap: a.gap,
+    let mut queue = Vec::new();
+    match prepare(i, j, sph, b, ex, pbox, props, warm, 0, &mut queue) {
+        Some(r) => r,
+        None => {
+            let p = &queue[0];
+            finish(p, ellipsoid_lanes::warm_newton(&p.warm, NEWTON_TOL), sph, b)
+        }
+    }
+}
+
+/// [`pair`] up to the Newton ascent of two ellipsoids: such a pair goes to `queue` (with
+/// `slot`, the caller's index for it) and gives `None`.
+#[allow(clippy::too_many_arguments)]
+pub fn prepare(
+    i: usize,
+    j: usize,
+    sph: &Spheres,
+    b: &Bodies,
+    ex: &Exact,
+    pbox: &PeriodicBox,
+    props: PairProps,
+    warm: Vec3,
+    slot: usize,
+    queue: &mut Vec<Pending>,
+) -> Option<PairResult> {
+    let apart = |a: Apart| {
+        Some(PairResult {
+            contact: None,
+            dir: a.dir,
+            gap: a.gap,
+        })
     };
     let d = pbox.min_image(sph.pos[i] - sph.pos[j]);
     let ca = sph.pos[i];
@@ -397,6 +454,29 @@ pub fn pair(
             if gap > 0.0 {
                 return apart(Apart { dir: u, gap });
             }
+            queue.push(Pending {
+                warm: WarmPair {
+                    a: Placement {
+                        center: ca,
+                        orientation: ba.orientation,
+                        semi_axes: sa.semi_axes,
+                    },
+                    b: Placement {
+                        center: cb,
+                        orientation: bb.orientation,
+                        semi_axes: sb.semi_axes,
+                    },
+                    u0: u,
+                    scale: ba.cap + bb.cap,
+                },
+                i: i as u32,
+                j: j as u32,
+                slot: slot as u32,
+                caps: (ba.cap, bb.cap),
+                size: ba.size.min(bb.size),
+                props,
+            });
+            return None;
         }
     }
     let found = match (ba.surf, bb.surf) {
@@ -405,10 +485,67 @@ pub fn pair(
         }
         _ => poly_pair(&ba, &bb, warm, u0).map_err(Apart::direction),
     };
-    let c = match found {
-        Ok(c) => c,
-        Err(a) => return apart(a),
-    };
+    match found {
+        Ok(c) => Some(contact_record(
+            i,
+            j,
+            (ca, cb),
+            &c,
+            (ba.cap, bb.cap),
+            ba.size.min(bb.size),
+            props,
+            sph,
+            b,
+        )),
+        Err(a) => apart(a),
+    }
+}
+
+/// The pair result of a [`Pending`] pair from its ascent's result (what `solve` makes of it).
+#[inline]
+pub fn finish(p: &Pending, w: Warm, sph: &Spheres, b: &Bodies) -> PairResult {
+    match w {
+        Warm::Apart(gap) => PairResult {
+            contact: None,
+            dir: p.warm.u0,
+            gap,
+        },
+        // A NaN distance goes on as a contact (see `solve`).
+        Warm::Found(c) if c.distance >= 0.0 => PairResult {
+            contact: None,
+            dir: c.normal,
+            gap: 0.0,
+        },
+        Warm::Found(c) => contact_record(
+            p.i as usize,
+            p.j as usize,
+            (p.warm.a.center, p.warm.b.center),
+            &c,
+            p.caps,
+            p.size,
+            p.props,
+            sph,
+            b,
+        ),
+    }
+}
+
+/// The contact record of the overlapping pair `i`, `j` centred at `centres` with geometry
+/// `c`, radii of curvature capped at `caps`.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn contact_record(
+    i: usize,
+    j: usize,
+    centres: (Vec3, Vec3),
+    c: &ContactGeometry,
+    caps: (f64, f64),
+    size: f64,
+    props: PairProps,
+    sph: &Spheres,
+    b: &Bodies,
+) -> PairResult {
+    let (ca, cb) = centres;
     let n = -c.normal;
     let overlap = -c.distance;
     let (pi, pj) = (sph.owner[i] as usize, sph.owner[j] as usize);
@@ -417,8 +554,8 @@ pub fn pair(
     let (vel, omega) = (b.vel, b.omega);
     let v_rel = vel[pi] + omega[pi].cross(lever_a) - vel[pj] - omega[pj].cross(lever_b);
     let vn = v_rel.dot(n);
-    let ra = c.radius_a.min(ba.cap);
-    let rb = c.radius_b.min(bb.cap);
+    let ra = c.radius_a.min(caps.0);
+    let rb = c.radius_b.min(caps.1);
     let (mi, mj) = (b.mass[pi], b.mass[pj]);
     let geom = ContactGeom {
         key: pair_key(i as u32, j as u32),
@@ -437,7 +574,7 @@ pub fn pair(
         shear_eff: props.shear_eff,
         lever_a,
         lever_b,
-        ratio: overlap / ba.size.min(bb.size),
+        ratio: overlap / size,
     };
     PairResult {
         contact: Some(geom),

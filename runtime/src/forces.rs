@@ -34,7 +34,8 @@ use crate::contact::{
     pair_props, pair_touch, sphere_wall_hits, wall_geom, Bodies, ContactGeom, ContactSet,
     PairProps, CHUNK,
 };
-use crate::exact::{Exact, Travel};
+use crate::exact::{Exact, Pending, Travel};
+use crate::geometry::ellipsoid_lanes::{warm_newton_lanes, Warm, PAIR_LANES};
 use crate::grid::{NeighborList, PeriodicBox};
 use crate::law::{ContactLaw, CONTACT_INPUT_COLUMNS, CONTACT_OUTPUT_COLUMNS};
 use crate::math::Vec3;
@@ -711,30 +712,67 @@ impl Forces {
             .for_each(|(out, (cand, (dirs, budgets)))| {
                 out.clear();
                 let mut skips = 0;
-                for ((&q, dir), budget) in cand.iter().zip(dirs).zip(budgets) {
+                // Pairs of ellipsoids wait here for their Newton ascent, which runs
+                // `PAIR_LANES` at a time; the queue is emptied before any other contact is
+                // recorded, so the contacts stay in candidate order.
+                let mut queue: Vec<Pending> = Vec::with_capacity(PAIR_LANES);
+                let mut found: Vec<Warm> = Vec::with_capacity(PAIR_LANES);
+                let record = |r: crate::exact::PairResult,
+                              (i, j): (usize, usize),
+                              dirs: &mut [Vec3],
+                              budgets: &mut [f64],
+                              k: usize,
+                              out: &mut Vec<ContactGeom>| {
+                    dirs[k] = r.dir;
+                    budgets[k] = if r.gap > 0.0 {
+                        travel.budget(sph, i, j, r.gap)
+                    } else {
+                        0.0
+                    };
+                    if let Some(g) = r.contact {
+                        out.push(g);
+                    }
+                };
+                let mut flush = |queue: &mut Vec<Pending>,
+                                 dirs: &mut [Vec3],
+                                 budgets: &mut [f64],
+                                 out: &mut Vec<ContactGeom>| {
+                    warm_newton_lanes(queue, crate::exact::NEWTON_TOL, &mut found);
+                    for (p, w) in queue.iter().zip(&found) {
+                        let r = crate::exact::finish(p, *w, sph, b);
+                        record(r, p.pair(), dirs, budgets, p.slot as usize, out);
+                    }
+                    queue.clear();
+                };
+                for (k, &q) in cand.iter().enumerate() {
                     let (i, j) = pairs[q as usize];
                     let (i, j) = (i as usize, j as usize);
                     // Apart last time by more than the bodies have moved since: apart along
                     // the same direction now (the direction and budget carry over).
-                    if *budget > 0.0 && travel.still_apart(i, j, *budget) {
+                    if budgets[k] > 0.0 && travel.still_apart(i, j, budgets[k]) {
                         skips += 1;
                         continue;
                     }
                     let Some(props) = pair_props(i, j, sph, b, table, nmat) else {
-                        (*dir, *budget) = (Vec3::ZERO, 0.0);
+                        (dirs[k], budgets[k]) = (Vec3::ZERO, 0.0);
                         continue;
                     };
-                    let found = crate::exact::pair(i, j, sph, b, ex, pbox, props, *dir);
-                    *dir = found.dir;
-                    *budget = if found.gap > 0.0 {
-                        travel.budget(sph, i, j, found.gap)
-                    } else {
-                        0.0
-                    };
-                    if let Some(g) = found.contact {
-                        out.push(g);
+                    let dir = dirs[k];
+                    match crate::exact::prepare(i, j, sph, b, ex, pbox, props, dir, k, &mut queue) {
+                        None => {
+                            if queue.len() == PAIR_LANES {
+                                flush(&mut queue, dirs, budgets, out);
+                            }
+                        }
+                        Some(r) => {
+                            if r.contact.is_some() {
+                                flush(&mut queue, dirs, budgets, out);
+                            }
+                            record(r, (i, j), dirs, budgets, k, out);
+                        }
                     }
                 }
+                flush(&mut queue, dirs, budgets, out);
                 skipped.fetch_add(skips, Ordering::Relaxed);
             });
         self.skipped += skipped.into_inner();

@@ -13,6 +13,7 @@ pub mod forces;
 pub mod geometry;
 pub mod grid;
 pub mod integrate;
+pub(crate) mod lanes;
 pub mod law;
 pub mod math;
 pub mod mesh;

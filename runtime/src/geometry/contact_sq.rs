@@ -221,10 +221,10 @@ impl Convex for Placed<'_> {
 /// once per contact, it replaces the two quaternion rotations of every support evaluation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WorldEllipsoid {
-    center: Vec3,
+    pub(crate) center: Vec3,
     semi_axes: Vec3,
     /// M as (xx, xy, xz, yy, yz, zz).
-    m: [f64; 6],
+    pub(crate) m: [f64; 6],
     axes: [Vec3; 3],
 }
 
@@ -238,7 +238,11 @@ impl WorldEllipsoid {
             semi_axes.y * semi_axes.y,
             semi_axes.z * semi_axes.z,
         ];
-        let m = |i: usize, j: usize| (0..3).map(|k| r[i][k] * a2[k] * r[j][k]).sum::<f64>();
+        // Written out (not an iterator sum) so that the lanes of `ellipsoid_lanes` can
+        // repeat it operation for operation.
+        let m = |i: usize, j: usize| {
+            r[i][0] * a2[0] * r[j][0] + r[i][1] * a2[1] * r[j][1] + r[i][2] * a2[2] * r[j][2]
+        };
         WorldEllipsoid {
             center,
             semi_axes,

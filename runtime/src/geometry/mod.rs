@@ -23,6 +23,7 @@
 
 pub mod contact_sq;
 pub mod descriptors;
+pub mod ellipsoid_lanes;
 pub mod multisphere;
 pub mod numerics;
 pub mod polyhedron;

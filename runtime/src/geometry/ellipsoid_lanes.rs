@@ -1,0 +1,457 @@
+//! The warm-started contact of ellipsoid pairs (spheres included), [`PAIR_LANES`] pairs at a
+//! time: [`contact_sq::gap`] along last step's direction, then the Newton ascent of
+//! [`contact_sq::newton_from`] on two [`WorldEllipsoid`]s, in lanes ([`crate::lanes`]).
+//!
+//! Lane by lane the result has the bits of the scalar code: every operation is the scalar
+//! one in the same order (Rust does not contract a multiply and an add into one rounding).
+//! A lane that takes a branch the lanes do not follow (a Hessian that is not positive
+//! definite, a Newton step the line search must shorten, more than [`LANE_ITERATIONS`]
+//! passes) is solved again by the scalar code from its start, which is then exactly what
+//! the scalar path computes. *Why:* the ascent is a chain of dependent operations (support
+//! maps, curvature tensors, a 2×2 solve, the next support maps); one pair at a time the CPU
+//! waits on each result, and the contacts' Newton ascent was the largest cost of a bed of
+//! spheroids.
+
+use super::contact_sq::{self, ContactGeometry, WorldEllipsoid};
+use crate::lanes::{B, L, Q, V};
+use crate::math::{Quat, Vec3};
+
+/// Pairs per call of [`warm_newton_lanes`]: two AVX-512 vectors, so that two chains overlap.
+pub const PAIR_LANES: usize = 16;
+
+/// Passes of the Newton loop the lanes take (warm starts converge in two or three); a lane
+/// that needs more goes to the scalar code.
+pub const LANE_ITERATIONS: usize = 6;
+
+type Lf = L<PAIR_LANES>;
+type Bf = B<PAIR_LANES>;
+type Vf = V<PAIR_LANES>;
+type Qf = Q<PAIR_LANES>;
+
+/// What the warm-started ascent found for a pair.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Warm {
+    /// The start direction separates the pair: its (positive) gap.
+    Apart(f64),
+    /// The Newton ascent's result (the pair may still be apart: distance ≥ 0).
+    Found(ContactGeometry),
+}
+
+/// An ellipsoid placed in space (a sphere: equal semi-axes, any orientation).
+#[derive(Debug, Clone, Copy)]
+pub struct Placement {
+    /// Centre, m.
+    pub center: Vec3,
+    /// Orientation (body → space).
+    pub orientation: Quat,
+    /// Semi-axes along the body axes, m.
+    pub semi_axes: Vec3,
+}
+
+impl Placement {
+    /// Its [`WorldEllipsoid`] (what the lanes form in lanes).
+    pub fn world(&self) -> WorldEllipsoid {
+        WorldEllipsoid::new(self.semi_axes, self.center, self.orientation)
+    }
+}
+
+/// One pair: the two ellipsoids, the start direction (unit, from `a` towards `b`) and the
+/// sum of the bounding radii.
+#[derive(Debug, Clone, Copy)]
+pub struct WarmPair {
+    /// First body.
+    pub a: Placement,
+    /// Second body.
+    pub b: Placement,
+    /// Start direction.
+    pub u0: Vec3,
+    /// Sum of the bounding radii (the scale of the tolerances).
+    pub scale: f64,
+}
+
+/// The scalar reference of one lane: the gap along `u0`, then, unless that separates the
+/// pair, [`contact_sq::newton_from`] with tolerance `tol`.
+pub fn warm_newton(p: &WarmPair, tol: f64) -> Warm {
+    let (a, b) = (p.a.world(), p.b.world());
+    let (g0, wa, wb) = contact_sq::gap(&a, &b, p.u0);
+    if g0 > 0.0 {
+        return Warm::Apart(g0);
+    }
+    Warm::Found(contact_sq::newton_from(
+        &a,
+        &b,
+        (p.u0, g0, wa, wb),
+        p.scale,
+        tol,
+    ))
+}
+
+/// Items that carry a [`WarmPair`] (the caller's queue of pending pairs, read in place).
+pub trait HasWarmPair {
+    /// The pair.
+    fn warm_pair(&self) -> &WarmPair;
+}
+
+impl HasWarmPair for WarmPair {
+    fn warm_pair(&self) -> &WarmPair {
+        self
+    }
+}
+
+/// [`warm_newton`] for up to [`PAIR_LANES`] pairs, written into `out` (one per pair).
+pub fn warm_newton_lanes<P: HasWarmPair>(pairs: &[P], tol: f64, out: &mut Vec<Warm>) {
+    out.clear();
+    if pairs.is_empty() {
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F (checked just above).
+            return unsafe { lanes_avx512(pairs, tol, out) };
+        }
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU supports AVX (checked just above).
+            return unsafe { lanes_avx(pairs, tol, out) };
+        }
+    }
+    lanes_body(pairs, tol, out)
+}
+
+/// [`lanes_body`] compiled for AVX-512F.
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn lanes_avx512<P: HasWarmPair>(pairs: &[P], tol: f64, out: &mut Vec<Warm>) {
+    lanes_body(pairs, tol, out)
+}
+
+/// [`lanes_body`] compiled for AVX.
+///
+/// # Safety
+/// The CPU must support AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn lanes_avx<P: HasWarmPair>(pairs: &[P], tol: f64, out: &mut Vec<Warm>) {
+    lanes_body(pairs, tol, out)
+}
+
+/// An ellipsoid per lane: centre and shape matrix M (xx, xy, xz, yy, yz, zz).
+#[derive(Clone, Copy)]
+struct E {
+    c: Vf,
+    m: [Lf; 6],
+}
+
+impl E {
+    /// `WorldEllipsoid::new`, lane by lane.
+    #[inline(always)]
+    fn load<'p>(f: impl Fn(usize) -> &'p Placement) -> E {
+        let q = Qf {
+            w: Lf::load(|e| f(e).orientation.w),
+            x: Lf::load(|e| f(e).orientation.x),
+            y: Lf::load(|e| f(e).orientation.y),
+            z: Lf::load(|e| f(e).orientation.z),
+        };
+        let ax = Vf::load_with(|e| f(e).semi_axes);
+        let r = rotation_matrix(q);
+        let a2 = [ax.x.mul(ax.x), ax.y.mul(ax.y), ax.z.mul(ax.z)];
+        let m = |i: usize, j: usize| {
+            r[i][0]
+                .mul(a2[0])
+                .mul(r[j][0])
+                .add(r[i][1].mul(a2[1]).mul(r[j][1]))
+                .add(r[i][2].mul(a2[2]).mul(r[j][2]))
+        };
+        E {
+            c: Vf::load_with(|e| f(e).center),
+            m: [m(0, 0), m(0, 1), m(0, 2), m(1, 1), m(1, 2), m(2, 2)],
+        }
+    }
+
+    /// `WorldEllipsoid::mul`.
+    #[inline(always)]
+    fn mul(&self, v: Vf) -> Vf {
+        let m = &self.m;
+        Vf {
+            x: m[0].mul(v.x).add(m[1].mul(v.y)).add(m[2].mul(v.z)),
+            y: m[1].mul(v.x).add(m[3].mul(v.y)).add(m[4].mul(v.z)),
+            z: m[2].mul(v.x).add(m[4].mul(v.y)).add(m[5].mul(v.z)),
+        }
+    }
+
+    /// `WorldEllipsoid::support`.
+    #[inline(always)]
+    fn support(&self, d: Vf) -> Vf {
+        let md = self.mul(d);
+        let h = d.dot(md).sqrt();
+        h.gt(Lf::splat(0.0))
+            .select_v(self.c.add(md.div_l(h)), self.c)
+    }
+
+    /// `WorldEllipsoid::tangent_radius`.
+    #[inline(always)]
+    fn tangent_radius(&self, d: Vf, p: Vf, t1: Vf, t2: Vf) -> (Lf, Lf, Lf) {
+        let h = p.sub(self.c).dot(d);
+        let pr = p.sub(self.c);
+        let (m1, m2) = (self.mul(t1), self.mul(t2));
+        let (p1, p2) = (pr.dot(t1), pr.dot(t2));
+        (
+            t1.dot(m1).sub(p1.mul(p1)).div(h),
+            t1.dot(m2).sub(p1.mul(p2)).div(h),
+            t2.dot(m2).sub(p2.mul(p2)).div(h),
+        )
+    }
+
+    /// `WorldEllipsoid::gaussian_radius_at`.
+    #[inline(always)]
+    fn gaussian_radius(&self, d: Vf, p: Vf) -> Lf {
+        let (t1, t2) = basis(d);
+        let (a, b, c) = self.tangent_radius(d, p, t1, t2);
+        a.mul(c).sub(b.mul(b)).max(Lf::splat(0.0)).sqrt()
+    }
+}
+
+/// `Quat::to_matrix`.
+#[inline(always)]
+fn rotation_matrix(q: Qf) -> [[Lf; 3]; 3] {
+    let Qf { w, x, y, z } = q;
+    let (one, two) = (Lf::splat(1.0), Lf::splat(2.0));
+    [
+        [
+            one.sub(two.mul(y.mul(y).add(z.mul(z)))),
+            two.mul(x.mul(y).sub(w.mul(z))),
+            two.mul(x.mul(z).add(w.mul(y))),
+        ],
+        [
+            two.mul(x.mul(y).add(w.mul(z))),
+            one.sub(two.mul(x.mul(x).add(z.mul(z)))),
+            two.mul(y.mul(z).sub(w.mul(x))),
+        ],
+        [
+            two.mul(x.mul(z).sub(w.mul(y))),
+            two.mul(y.mul(z).add(w.mul(x))),
+            one.sub(two.mul(x.mul(x).add(y.mul(y)))),
+        ],
+    ]
+}
+
+/// `tangent_basis`.
+#[inline(always)]
+fn basis(n: Vf) -> (Vf, Vf) {
+    let s =
+        n.z.ge(Lf::splat(0.0))
+            .select(Lf::splat(1.0), Lf::splat(-1.0));
+    let a = Lf::splat(-1.0).div(s.add(n.z));
+    let b = n.x.mul(n.y).mul(a);
+    (
+        Vf {
+            x: Lf::splat(1.0).add(s.mul(n.x).mul(n.x).mul(a)),
+            y: s.mul(b),
+            z: s.neg().mul(n.x),
+        },
+        Vf {
+            x: b,
+            y: s.add(n.y.mul(n.y).mul(a)),
+            z: n.y.neg(),
+        },
+    )
+}
+
+/// `contact_sq::gap`.
+#[inline(always)]
+fn gap(a: &E, b: &E, u: Vf) -> (Lf, Vf, Vf) {
+    let wa = a.support(u);
+    let wb = b.support(u.neg());
+    (u.dot(wb.sub(wa)), wa, wb)
+}
+
+/// The tangent gradient's components and its norm.
+#[inline(always)]
+fn gradient(t1: Vf, t2: Vf, wa: Vf, wb: Vf) -> (Lf, Lf, Lf) {
+    let diff = wb.sub(wa);
+    let (g1, g2) = (t1.dot(diff), t2.dot(diff));
+    (g1, g2, g1.mul(g1).add(g2.mul(g2)).sqrt())
+}
+
+#[inline(always)]
+fn lanes_body<P: HasWarmPair>(pairs: &[P], tol: f64, out: &mut Vec<Warm>) {
+    let n = pairs.len().min(PAIR_LANES);
+    // Short groups repeat their last pair in the unused lanes.
+    let pair = |e: usize| pairs[e.min(n - 1)].warm_pair();
+    let (a, b) = (E::load(|e| &pair(e).a), E::load(|e| &pair(e).b));
+    let scale = Lf::load(|e| pair(e).scale);
+    let mut u = Vf::load_with(|e| pair(e).u0);
+    let (g0, wa0, wb0) = gap(&a, &b, u);
+    let (mut g, mut wa, mut wb) = (g0, wa0, wb0);
+    let k = Lf::splat;
+    let (tol_s, floor) = (k(tol).mul(scale), k(1e-3).mul(scale));
+    let (gain_tol, flat_tol) = (k(1e-14).mul(scale), k(1e-15).mul(scale));
+    let apart = g0.gt(k(0.0));
+    let mut active = apart.not();
+    let mut scalar = Bf::splat(false);
+    let mut iterations = [0u32; PAIR_LANES];
+    for _ in 0..LANE_ITERATIONS {
+        if !active.any() {
+            break;
+        }
+        for (it, &on) in iterations.iter_mut().zip(&active.0) {
+            *it += on as u32;
+        }
+        let (t1, t2) = basis(u);
+        let (g1, g2, gnorm) = gradient(t1, t2, wa, wb);
+        active = active.and(gnorm.le(tol_s).not());
+        let (a11, a12, a22) = a.tangent_radius(u, wa, t1, t2);
+        let (b11, b12, b22) = b.tangent_radius(u.neg(), wb, t1, t2);
+        let (h11, h12, h22) = (a11.add(b11).add(g), a12.add(b12), a22.add(b22).add(g));
+        let mean = k(0.5).mul(h11.add(h22));
+        let half = k(0.5).mul(h11.sub(h22));
+        let lmin = mean.sub(half.mul(half).add(h12.mul(h12)).sqrt());
+        let definite = lmin.ge(floor);
+        scalar = scalar.or(active.and(definite.not()));
+        active = active.and(definite);
+        let det = h11.mul(h22).sub(h12.mul(h12));
+        let w1 = h22.mul(g1).sub(h12.mul(g2)).div(det);
+        let w2 = h11.mul(g2).sub(h12.mul(g1)).div(det);
+        let gain = k(0.5).mul(g1.mul(w1).add(g2.mul(w2)));
+        active = active.and(gain.le(gain_tol).not());
+        let un = u.add(t1.mul_l(w1)).add(t2.mul_l(w2));
+        let un = un.div_l(un.norm());
+        let (gn, na, nb) = gap(&a, &b, un);
+        let (s1, s2) = basis(un);
+        let (_, _, nnorm) = gradient(s1, s2, na, nb);
+        let flat = gn.ge(g.sub(flat_tol)).and(gnorm.gt(nnorm));
+        let accept = gn.gt(g).or(flat);
+        scalar = scalar.or(active.and(accept.not()));
+        active = active.and(accept);
+        u = active.select_v(un, u);
+        g = active.select(gn, g);
+        wa = active.select_v(na, wa);
+        wb = active.select_v(nb, wb);
+    }
+    // Lanes still going after the passes the lanes take.
+    scalar = scalar.or(active);
+    let ra = a.gaussian_radius(u, wa);
+    let rb = b.gaussian_radius(u.neg(), wb);
+    let point = wa.add(wb).mul_s(0.5);
+    for e in 0..n {
+        out.push(if apart.0[e] {
+            Warm::Apart(g0.0[e])
+        } else if scalar.0[e] {
+            let p = pairs[e].warm_pair();
+            Warm::Found(contact_sq::newton_from(
+                &p.a.world(),
+                &p.b.world(),
+                (p.u0, g0.0[e], wa0.get(e), wb0.get(e)),
+                p.scale,
+                tol,
+            ))
+        } else {
+            Warm::Found(ContactGeometry {
+                distance: g.0[e],
+                normal: u.get(e),
+                point: point.get(e),
+                witness_a: wa.get(e),
+                witness_b: wb.get(e),
+                radius_a: ra.0[e],
+                radius_b: rb.0[e],
+                iterations: iterations[e],
+                converged: true,
+            })
+        });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+
+    fn bits(w: &Warm) -> Vec<u64> {
+        match w {
+            Warm::Apart(g) => vec![g.to_bits()],
+            Warm::Found(c) => {
+                let v = |v: Vec3| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()];
+                let mut out = vec![c.distance.to_bits(), c.radius_a.to_bits()];
+                out.push(c.radius_b.to_bits());
+                out.extend(v(c.normal));
+                out.extend(v(c.point));
+                out.extend(v(c.witness_a));
+                out.extend(v(c.witness_b));
+                out.extend([c.iterations as u64, c.converged as u64]);
+                out
+            }
+        }
+    }
+
+    /// Random pairs of ellipsoids and spheres around contact, with start directions from
+    /// near the contact normal (the usual warm start) to far off it (which the lanes hand to
+    /// the scalar code), and pairs the start separates: every lane has the scalar result's
+    /// bits, in full groups and in short ones.
+    #[test]
+    fn lanes_give_the_bits_of_the_scalar_ascent() {
+        let mut rng = Rng::new(11);
+        let unit = |rng: &mut Rng| loop {
+            let v = Vec3::new(
+                rng.uniform(-1.0, 1.0),
+                rng.uniform(-1.0, 1.0),
+                rng.uniform(-1.0, 1.0),
+            );
+            let n = v.norm();
+            if n > 0.1 && n <= 1.0 {
+                return v / n;
+            }
+        };
+        let mut pairs = Vec::new();
+        for k in 0..203 {
+            let body = |rng: &mut Rng, center: Vec3| {
+                let r = rng.uniform(0.5e-3, 1e-3);
+                let semi_axes = if k % 5 == 0 {
+                    Vec3::new(r, r, r)
+                } else {
+                    Vec3::new(r * rng.uniform(1.0, 3.0), r, r * rng.uniform(0.4, 1.0))
+                };
+                Placement {
+                    center,
+                    orientation: Quat::from_axis_angle(unit(rng), rng.uniform(0.0, 3.0)),
+                    semi_axes,
+                }
+            };
+            let a = body(&mut rng, Vec3::new(0.01, -0.02, 0.03));
+            let dir = unit(&mut rng);
+            let reach = a.semi_axes.x.max(a.semi_axes.z);
+            let gap = rng.uniform(0.6, 1.7);
+            let b = body(&mut rng, a.center + dir * reach * gap);
+            // The start: the converged normal of a cold search, turned by a small or a
+            // large angle.
+            let (wa, wb) = (a.world(), b.world());
+            let scale = 2.0 * reach.max(b.semi_axes.x);
+            let c = contact_sq::pair_contact_scaled(&wa, &wb, scale);
+            let tilt = [1e-5, 1e-3, 0.05, 0.6][k % 4];
+            let u0 = c.normal + unit(&mut rng) * tilt;
+            pairs.push(WarmPair {
+                a,
+                b,
+                u0: u0 / u0.norm(),
+                scale,
+            });
+        }
+        let (mut apart, mut found) = (0, 0);
+        let mut out = Vec::new();
+        for group in pairs.chunks(PAIR_LANES) {
+            warm_newton_lanes(group, 1e-8, &mut out);
+            assert_eq!(out.len(), group.len());
+            for (p, w) in group.iter().zip(&out) {
+                let scalar = warm_newton(p, 1e-8);
+                assert_eq!(bits(w), bits(&scalar), "{w:?} against {scalar:?}");
+                match w {
+                    Warm::Apart(_) => apart += 1,
+                    Warm::Found(_) => found += 1,
+                }
+            }
+        }
+        assert!(apart > 10 && found > 100, "apart {apart}, found {found}");
+    }
+}
