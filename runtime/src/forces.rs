@@ -624,26 +624,31 @@ impl Forces {
                 let hi = (lo + PAIR_BLOCK).min(pairs.len());
                 out.clear();
                 xout.clear();
+                out.resize(hi - lo, 0);
+                xout.resize(hi - lo, 0);
+                let (mut m, mut mx) = (0, 0);
                 for (q, &(i, j)) in pairs[lo..hi].iter().enumerate() {
                     let (i, j) = (i as usize, j as usize);
-                    let touching = if periodic {
+                    let mut touching = if periodic {
                         pair_touch(i, j, sph, pbox).is_some()
                     } else {
                         // `pair_touch` without the minimum image (the same bits).
                         let rs = sph.radius[i] + sph.radius[j];
                         (sph.pos[i] - sph.pos[j]).norm2() < rs * rs
                     };
-                    if !touching
-                        || (!all_interact && pair_props(i, j, sph, b, table, nmat).is_none())
-                    {
-                        continue;
+                    if !all_interact && touching {
+                        touching = pair_props(i, j, sph, b, table, nmat).is_some();
                     }
-                    if exact[i] || exact[j] {
-                        xout.push((lo + q) as u32);
-                    } else {
-                        out.push((lo + q) as u32);
-                    }
+                    // Branch-free compaction into the two lists (which one, and whether at
+                    // all, is unpredictable).
+                    let x = exact[i] | exact[j];
+                    out[m] = (lo + q) as u32;
+                    xout[mx] = (lo + q) as u32;
+                    m += (touching & !x) as usize;
+                    mx += (touching & x) as usize;
                 }
+                out.truncate(m);
+                xout.truncate(mx);
             });
         self.touch.clear();
         for blk in &self.blocks {
@@ -668,27 +673,12 @@ impl Forces {
         self.travel.update(sph, ex);
         // Budgets of another epoch of the travels are void.
         let budgets_valid = self.budget_epoch == self.travel.epoch && !self.no_skip;
-        // The warm start of each candidate: a merge of two ascending key lists (the list's
-        // pairs are sorted by (i, j)).
-        self.xkeys.clear();
-        self.xdir.clear();
-        self.xbudget.clear();
-        let mut w = 0;
-        for &q in &self.xcand {
-            let (i, j) = pairs[q as usize];
-            let key = crate::exact::pair_key(i, j);
-            while w < self.warm_keys.len() && self.warm_keys[w] < key {
-                w += 1;
-            }
-            let found = w < self.warm_keys.len() && self.warm_keys[w] == key;
-            self.xkeys.push(key);
-            self.xdir
-                .push(if found { self.warm_dirs[w] } else { Vec3::ZERO });
-            self.xbudget.push(match self.warm_budget.get(w) {
-                Some(&bud) if found && budgets_valid => bud,
-                _ => 0.0,
-            });
-        }
+        let nc = self.xcand.len();
+        self.xkeys.resize(nc, 0);
+        self.xdir.resize(nc, Vec3::ZERO);
+        self.xbudget.resize(nc, 0.0);
+        let (warm_keys, warm_dirs, warm_budget) =
+            (&self.warm_keys, &self.warm_dirs, &self.warm_budget);
         let pbox = world.pbox;
         let (b, table, nmat) = (&world.bodies, world.table, world.nmat);
         let travel = &self.travel;
@@ -699,19 +689,44 @@ impl Forces {
         // closure, on growing and on joining).
         let nb = self.xcand.len().div_ceil(EXACT_BLOCK);
         self.xgeom.resize_with(nb, Vec::new);
-        let (xcand, xdir, xbudget) = (&self.xcand, &mut self.xdir, &mut self.xbudget);
+        let (xcand, xkeys) = (&self.xcand, &mut self.xkeys);
+        let (xdir, xbudget) = (&mut self.xdir, &mut self.xbudget);
         let skipped = AtomicU64::new(0);
         self.xgeom
             .par_iter_mut()
             .zip(
-                xcand.par_chunks(EXACT_BLOCK).zip(
-                    xdir.par_chunks_mut(EXACT_BLOCK)
-                        .zip(xbudget.par_chunks_mut(EXACT_BLOCK)),
-                ),
+                xcand
+                    .par_chunks(EXACT_BLOCK)
+                    .zip(xkeys.par_chunks_mut(EXACT_BLOCK)),
             )
-            .for_each(|(out, (cand, (dirs, budgets)))| {
+            .zip(
+                xdir.par_chunks_mut(EXACT_BLOCK)
+                    .zip(xbudget.par_chunks_mut(EXACT_BLOCK)),
+            )
+            .for_each(|((out, (cand, keys)), (dirs, budgets))| {
                 out.clear();
                 let mut skips = 0;
+                // The warm start of each candidate: a merge of two ascending key lists (the
+                // list's pairs are sorted by (i, j)), from where this block's first key falls.
+                for (key, &q) in keys.iter_mut().zip(cand) {
+                    let (i, j) = pairs[q as usize];
+                    *key = crate::exact::pair_key(i, j);
+                }
+                let mut w = keys
+                    .first()
+                    .map_or(0, |&k0| warm_keys.partition_point(|&x| x < k0));
+                for ((key, dir), budget) in keys.iter().zip(dirs.iter_mut()).zip(budgets.iter_mut())
+                {
+                    while w < warm_keys.len() && warm_keys[w] < *key {
+                        w += 1;
+                    }
+                    let found = w < warm_keys.len() && warm_keys[w] == *key;
+                    *dir = if found { warm_dirs[w] } else { Vec3::ZERO };
+                    *budget = match warm_budget.get(w) {
+                        Some(&bud) if found && budgets_valid => bud,
+                        _ => 0.0,
+                    };
+                }
                 // Pairs of ellipsoids wait here for their Newton ascent, which runs
                 // `PAIR_LANES` at a time; the queue is emptied before any other contact is
                 // recorded, so the contacts stay in candidate order.
