@@ -1492,8 +1492,8 @@ struct KinCols<'a> {
 fn kin_arith(c: KinCols) {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: the CPU supports AVX (checked just above).
+        if crate::lanes::simd() != crate::lanes::Simd::Baseline {
+            // SAFETY: the CPU supports AVX (`simd` checked).
             return unsafe { kin_arith_avx(c) };
         }
     }
@@ -1616,8 +1616,8 @@ struct ForceCols<'a> {
 fn force_arith(c: ForceCols) {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: the CPU supports AVX (checked just above).
+        if crate::lanes::simd() != crate::lanes::Simd::Baseline {
+            // SAFETY: the CPU supports AVX (`simd` checked).
             return unsafe { force_arith_avx(c) };
         }
     }
@@ -1733,8 +1733,8 @@ struct PairCols<'a> {
 fn pair_arith(c: PairCols) -> f64 {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: the CPU supports AVX (checked just above).
+        if crate::lanes::simd() != crate::lanes::Simd::Baseline {
+            // SAFETY: the CPU supports AVX (`simd` checked).
             return unsafe { pair_arith_avx(c) };
         }
     }

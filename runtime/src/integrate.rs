@@ -239,12 +239,12 @@ struct AnisoBlock<'a> {
 fn aniso_lanes(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU supports AVX-512F (checked just above).
+        if crate::lanes::simd() == crate::lanes::Simd::Avx512 {
+            // SAFETY: the CPU supports AVX-512F (`simd` checked).
             return unsafe { aniso_lanes_avx512(b, gravity, h, dt) };
         }
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: the CPU supports AVX (checked just above).
+        if crate::lanes::simd() != crate::lanes::Simd::Baseline {
+            // SAFETY: the CPU supports AVX (`simd` checked).
             return unsafe { aniso_lanes_avx(b, gravity, h, dt) };
         }
     }
@@ -537,12 +537,12 @@ struct PlainBlock<'a> {
 fn plain_block(b: PlainBlock, c: &PlainConsts) -> (bool, bool) {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU supports AVX-512F (checked just above).
+        if crate::lanes::simd() == crate::lanes::Simd::Avx512 {
+            // SAFETY: the CPU supports AVX-512F (`simd` checked).
             return unsafe { plain_block_avx512(b, c) };
         }
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: the CPU supports AVX (checked just above).
+        if crate::lanes::simd() != crate::lanes::Simd::Baseline {
+            // SAFETY: the CPU supports AVX (`simd` checked).
             return unsafe { plain_block_avx(b, c) };
         }
     }

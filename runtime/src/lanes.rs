@@ -365,3 +365,43 @@ impl<const N: usize> Q<N> {
         (q, e.abs().lt(1e-8))
     }
 }
+
+/// The vector instructions the lane kernels may use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Simd {
+    /// AVX-512F.
+    Avx512,
+    /// AVX.
+    Avx,
+    /// The baseline of the build target (SSE2 on x86-64).
+    Baseline,
+}
+
+/// What this CPU offers the lane kernels, unless the environment variable `DEM_SIMD` says
+/// `avx` or `off` (then at most that: for tools such as valgrind, which do not decode every
+/// AVX-512 or AVX instruction; the results have the same bits at every level). Read once.
+pub fn simd() -> Simd {
+    static LEVEL: std::sync::OnceLock<Simd> = std::sync::OnceLock::new();
+    *LEVEL.get_or_init(|| {
+        let cap = std::env::var("DEM_SIMD").ok();
+        let detected = detect();
+        match cap.as_deref() {
+            Some("off") => Simd::Baseline,
+            Some("avx") if detected == Simd::Avx512 => Simd::Avx,
+            _ => detected,
+        }
+    })
+}
+
+fn detect() -> Simd {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            return Simd::Avx512;
+        }
+        if std::arch::is_x86_feature_detected!("avx") {
+            return Simd::Avx;
+        }
+    }
+    Simd::Baseline
+}

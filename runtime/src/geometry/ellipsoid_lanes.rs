@@ -106,12 +106,12 @@ pub fn warm_newton_lanes<P: HasWarmPair>(pairs: &[P], tol: f64, out: &mut Vec<Wa
     }
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU supports AVX-512F (checked just above).
+        if crate::lanes::simd() == crate::lanes::Simd::Avx512 {
+            // SAFETY: the CPU supports AVX-512F (`simd` checked).
             return unsafe { lanes_avx512(pairs, tol, out) };
         }
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: the CPU supports AVX (checked just above).
+        if crate::lanes::simd() != crate::lanes::Simd::Baseline {
+            // SAFETY: the CPU supports AVX (`simd` checked).
             return unsafe { lanes_avx(pairs, tol, out) };
         }
     }
