@@ -669,10 +669,7 @@ fn plane_contact(
     let body = ex.body(sph, s, x);
     let (overlap, c_point, radius) = match body.surf {
         Surface::Smooth(sq) => {
-            let c = contact_sq::plane_contact(&body.placed(&sq), point, normal);
-            if c.distance >= 0.0 {
-                return None;
-            }
+            let c = contact_sq::plane_overlap(&body.placed(&sq), point, normal)?;
             (-c.distance, c.point, c.radius_b.min(body.cap))
         }
         Surface::Poly(p) => {

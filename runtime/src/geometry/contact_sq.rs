@@ -357,6 +357,20 @@ pub fn plane_contact(body: &Placed, point: Vec3, normal: Vec3) -> ContactGeometr
     let n = normal / normal.norm();
     let deep = body.support(-n);
     let distance = n.dot(deep - point);
+    plane_geometry(body, n, deep, distance)
+}
+
+/// [`plane_contact`] where the body overlaps the plane (distance < 0, or NaN), else `None`
+/// without the curvature (most of a wall's candidates are apart).
+pub fn plane_overlap(body: &Placed, point: Vec3, normal: Vec3) -> Option<ContactGeometry> {
+    let n = normal / normal.norm();
+    let deep = body.support(-n);
+    let distance = n.dot(deep - point);
+    (distance < 0.0 || distance.is_nan()).then(|| plane_geometry(body, n, deep, distance))
+}
+
+/// The plane contact of `body` with its deepest point `deep` at `distance` along `n`.
+fn plane_geometry(body: &Placed, n: Vec3, deep: Vec3, distance: f64) -> ContactGeometry {
     let on_plane = deep - n * distance;
     ContactGeometry {
         distance,
