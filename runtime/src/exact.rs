@@ -436,13 +436,15 @@ pub fn prepare(
     let cb = ca - d;
     let ba = ex.body(sph, i, ca);
     let bb = ex.body(sph, j, cb);
-    let centre_line = if d.norm2() > 0.0 {
-        -d / d.norm()
-    } else {
-        Vec3::new(0.0, 0.0, 1.0)
-    };
     let warm = (warm.norm2() > 0.5).then_some(warm);
-    let u0 = warm.unwrap_or(centre_line);
+    // Without a warm start, the line of centres.
+    let u0 = warm.unwrap_or_else(|| {
+        if d.norm2() > 0.0 {
+            -d / d.norm()
+        } else {
+            Vec3::new(0.0, 0.0, 1.0)
+        }
+    });
     // Most candidates are apart and stay apart along last step's direction. For two
     // ellipsoids (spheres included) that test needs no shape matrices: the support function
     // is h(u) = c·u + |A Rᵀ u|.
