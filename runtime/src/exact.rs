@@ -42,7 +42,7 @@
 
 use crate::contact::{Bodies, ContactGeom, PairProps};
 use crate::geometry::contact_sq::{self, ContactGeometry, Convex, Placed, WorldEllipsoid};
-use crate::geometry::ellipsoid_lanes::{self, HasWarmPair, Placement, Warm, WarmPair};
+use crate::geometry::ellipsoid_lanes::{self, LaneQueue, Placement, Warm, WarmPair};
 use crate::geometry::polytope::{self, EdgePairs, PolyContact, Polytope};
 use crate::geometry::sq_poly::{sq_poly, PlacedPolytope, Radii, Search};
 use crate::geometry::superquadric::Superquadric;
@@ -358,11 +358,10 @@ pub struct PairResult {
 }
 
 /// A pair of ellipsoids (spheres included) whose warm start did not separate it: its Newton
-/// ascent is left to [`ellipsoid_lanes`], which takes many pairs at once.
+/// ascent is left to [`ellipsoid_lanes`], which takes many pairs at once. This is the pair's
+/// record in the [`LaneQueue`], which holds the ascent's input.
 #[derive(Debug, Clone, Copy)]
 pub struct Pending {
-    /// The ascent's input.
-    pub warm: WarmPair,
     i: u32,
     j: u32,
     /// The caller's index for the pair.
@@ -380,12 +379,6 @@ impl Pending {
     }
 }
 
-impl HasWarmPair for Pending {
-    fn warm_pair(&self) -> &WarmPair {
-        &self.warm
-    }
-}
-
 /// The contact of the candidate pair of spheres `i` < `j` (at least one exact), warm-started
 /// from the direction `warm` (from i's body towards j's; zero for none).
 #[allow(clippy::too_many_arguments)]
@@ -399,12 +392,12 @@ pub fn pair(
     props: PairProps,
     warm: Vec3,
 ) -> PairResult {
-    let mut queue = Vec::new();
+    let mut queue = LaneQueue::default();
     match prepare(i, j, sph, b, ex, pbox, props, warm, 0, &mut queue) {
         Some(r) => r,
         None => {
-            let p = &queue[0];
-            finish(p, ellipsoid_lanes::warm_newton(&p.warm, NEWTON_TOL), sph, b)
+            let w = ellipsoid_lanes::warm_newton(&queue.pair(0), NEWTON_TOL);
+            finish(&queue, 0, w, sph, b)
         }
     }
 }
@@ -422,7 +415,7 @@ pub fn prepare(
     props: PairProps,
     warm: Vec3,
     slot: usize,
-    queue: &mut Vec<Pending>,
+    queue: &mut LaneQueue<Pending>,
 ) -> Option<PairResult> {
     let apart = |a: Apart| {
         Some(PairResult {
@@ -456,28 +449,31 @@ pub fn prepare(
             if gap > 0.0 {
                 return apart(Apart { dir: u, gap });
             }
-            queue.push(Pending {
-                warm: WarmPair {
-                    a: Placement {
-                        center: ca,
-                        orientation: ba.orientation,
-                        semi_axes: sa.semi_axes,
-                    },
-                    b: Placement {
-                        center: cb,
-                        orientation: bb.orientation,
-                        semi_axes: sb.semi_axes,
-                    },
-                    u0: u,
-                    scale: ba.cap + bb.cap,
+            let warm = WarmPair {
+                a: Placement {
+                    center: ca,
+                    orientation: ba.orientation,
+                    semi_axes: sa.semi_axes,
                 },
-                i: i as u32,
-                j: j as u32,
-                slot: slot as u32,
-                caps: (ba.cap, bb.cap),
-                size: ba.size.min(bb.size),
-                props,
-            });
+                b: Placement {
+                    center: cb,
+                    orientation: bb.orientation,
+                    semi_axes: sb.semi_axes,
+                },
+                u0: u,
+                scale: ba.cap + bb.cap,
+            };
+            queue.push(
+                &warm,
+                Pending {
+                    i: i as u32,
+                    j: j as u32,
+                    slot: slot as u32,
+                    caps: (ba.cap, bb.cap),
+                    size: ba.size.min(bb.size),
+                    props,
+                },
+            );
             return None;
         }
     }
@@ -503,13 +499,21 @@ pub fn prepare(
     }
 }
 
-/// The pair result of a [`Pending`] pair from its ascent's result (what `solve` makes of it).
+/// The pair result of pair `e` of `queue` from its ascent's result `w` (what `solve` makes
+/// of it).
 #[inline]
-pub fn finish(p: &Pending, w: Warm, sph: &Spheres, b: &Bodies) -> PairResult {
+pub fn finish(
+    queue: &LaneQueue<Pending>,
+    e: usize,
+    w: Warm,
+    sph: &Spheres,
+    b: &Bodies,
+) -> PairResult {
+    let p = &queue.tags()[e];
     match w {
         Warm::Apart(gap) => PairResult {
             contact: None,
-            dir: p.warm.u0,
+            dir: queue.u0(e),
             gap,
         },
         // A NaN distance goes on as a contact (see `solve`).
@@ -521,7 +525,7 @@ pub fn finish(p: &Pending, w: Warm, sph: &Spheres, b: &Bodies) -> PairResult {
         Warm::Found(c) => contact_record(
             p.i as usize,
             p.j as usize,
-            (p.warm.a.center, p.warm.b.center),
+            queue.centres(e),
             &c,
             p.caps,
             p.size,

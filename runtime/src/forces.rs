@@ -35,7 +35,7 @@ use crate::contact::{
     PairProps, CHUNK,
 };
 use crate::exact::{Exact, Pending, Travel};
-use crate::geometry::ellipsoid_lanes::{warm_newton_lanes, Warm, PAIR_LANES};
+use crate::geometry::ellipsoid_lanes::{LaneQueue, Warm, PAIR_LANES};
 use crate::grid::{NeighborList, PeriodicBox};
 use crate::law::{ContactLaw, CONTACT_INPUT_COLUMNS, CONTACT_OUTPUT_COLUMNS};
 use crate::math::Vec3;
@@ -730,7 +730,7 @@ impl Forces {
                 // Pairs of ellipsoids wait here for their Newton ascent, which runs
                 // `PAIR_LANES` at a time; the queue is emptied before any other contact is
                 // recorded, so the contacts stay in candidate order.
-                let mut queue: Vec<Pending> = Vec::with_capacity(PAIR_LANES);
+                let mut queue: LaneQueue<Pending> = LaneQueue::default();
                 let mut found: Vec<Warm> = Vec::with_capacity(PAIR_LANES);
                 let record = |r: crate::exact::PairResult,
                               (i, j): (usize, usize),
@@ -748,13 +748,14 @@ impl Forces {
                         out.push(g);
                     }
                 };
-                let mut flush = |queue: &mut Vec<Pending>,
+                let mut flush = |queue: &mut LaneQueue<Pending>,
                                  dirs: &mut [Vec3],
                                  budgets: &mut [f64],
                                  out: &mut Vec<ContactGeom>| {
-                    warm_newton_lanes(queue, crate::exact::NEWTON_TOL, &mut found);
-                    for (p, w) in queue.iter().zip(&found) {
-                        let r = crate::exact::finish(p, *w, sph, b);
+                    queue.solve(crate::exact::NEWTON_TOL, &mut found);
+                    for (e, w) in found.iter().enumerate() {
+                        let p = &queue.tags()[e];
+                        let r = crate::exact::finish(queue, e, *w, sph, b);
                         record(r, p.pair(), dirs, budgets, p.slot as usize, out);
                     }
                     queue.clear();
@@ -775,7 +776,7 @@ impl Forces {
                     let dir = dirs[k];
                     match crate::exact::prepare(i, j, sph, b, ex, pbox, props, dir, k, &mut queue) {
                         None => {
-                            if queue.len() == PAIR_LANES {
+                            if queue.is_full() {
                                 flush(&mut queue, dirs, budgets, out);
                             }
                         }

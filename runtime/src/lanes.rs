@@ -171,12 +171,6 @@ impl<const N: usize> V<N> {
             z: L::load(|e| s[e].z),
         }
     }
-    /// Lane `e` is `f(e)`.
-    #[inline(always)]
-    pub fn load_with(f: impl Fn(usize) -> Vec3) -> Self {
-        let v: [Vec3; N] = std::array::from_fn(f);
-        V::load(&v)
-    }
     /// Lane `e` as a [`Vec3`].
     #[inline(always)]
     pub fn get(&self, e: usize) -> Vec3 {

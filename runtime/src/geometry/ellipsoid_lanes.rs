@@ -86,36 +86,159 @@ pub fn warm_newton(p: &WarmPair, tol: f64) -> Warm {
     ))
 }
 
-/// Items that carry a [`WarmPair`] (the caller's queue of pending pairs, read in place).
-pub trait HasWarmPair {
-    /// The pair.
-    fn warm_pair(&self) -> &WarmPair;
+/// Field offsets of a pair in a [`LaneQueue`]: centre, orientation (w, x, y, z) and
+/// semi-axes of each body, the start direction and the scale.
+const CA: usize = 0;
+const QA: usize = 3;
+const SA: usize = 7;
+const CB: usize = 10;
+const QB: usize = 13;
+const SB: usize = 17;
+const U0: usize = 20;
+const SCALE: usize = 23;
+const FIELDS: usize = 24;
+
+/// Up to [`PAIR_LANES`] pairs waiting for their ascent, stored field by field (each field a
+/// row of lanes, so that the lanes load it with one vector load), with the caller's record
+/// `T` of each.
+#[derive(Debug, Clone)]
+pub struct LaneQueue<T> {
+    len: usize,
+    f: [[f64; PAIR_LANES]; FIELDS],
+    tags: Vec<T>,
 }
 
-impl HasWarmPair for WarmPair {
-    fn warm_pair(&self) -> &WarmPair {
-        self
+impl<T> Default for LaneQueue<T> {
+    fn default() -> Self {
+        LaneQueue {
+            len: 0,
+            f: [[0.0; PAIR_LANES]; FIELDS],
+            tags: Vec::with_capacity(PAIR_LANES),
+        }
     }
 }
 
-/// [`warm_newton`] for up to [`PAIR_LANES`] pairs, written into `out` (one per pair).
-pub fn warm_newton_lanes<P: HasWarmPair>(pairs: &[P], tol: f64, out: &mut Vec<Warm>) {
-    out.clear();
-    if pairs.is_empty() {
-        return;
+impl<T> LaneQueue<T> {
+    /// Pairs queued.
+    pub fn len(&self) -> usize {
+        self.len
     }
-    #[cfg(target_arch = "x86_64")]
-    {
-        if crate::lanes::simd() == crate::lanes::Simd::Avx512 {
+
+    /// Whether none is queued.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Whether [`PAIR_LANES`] are queued.
+    pub fn is_full(&self) -> bool {
+        self.len == PAIR_LANES
+    }
+
+    /// Queues `p` with its record `tag`; the queue must not be full.
+    pub fn push(&mut self, p: &WarmPair, tag: T) {
+        let e = self.len;
+        let f = &mut self.f;
+        for (v, at) in [
+            (p.a.center, CA),
+            (p.a.semi_axes, SA),
+            (p.b.center, CB),
+            (p.b.semi_axes, SB),
+            (p.u0, U0),
+        ] {
+            f[at][e] = v.x;
+            f[at + 1][e] = v.y;
+            f[at + 2][e] = v.z;
+        }
+        for (q, at) in [(p.a.orientation, QA), (p.b.orientation, QB)] {
+            f[at][e] = q.w;
+            f[at + 1][e] = q.x;
+            f[at + 2][e] = q.y;
+            f[at + 3][e] = q.z;
+        }
+        f[SCALE][e] = p.scale;
+        self.tags.push(tag);
+        self.len += 1;
+    }
+
+    /// Pair `e` as queued.
+    pub fn pair(&self, e: usize) -> WarmPair {
+        let f = &self.f;
+        let v = |at: usize| Vec3::new(f[at][e], f[at + 1][e], f[at + 2][e]);
+        let q = |at: usize| Quat::new(f[at][e], f[at + 1][e], f[at + 2][e], f[at + 3][e]);
+        WarmPair {
+            a: Placement {
+                center: v(CA),
+                orientation: q(QA),
+                semi_axes: v(SA),
+            },
+            b: Placement {
+                center: v(CB),
+                orientation: q(QB),
+                semi_axes: v(SB),
+            },
+            u0: v(U0),
+            scale: f[SCALE][e],
+        }
+    }
+
+    /// Pair `e`'s start direction.
+    pub fn u0(&self, e: usize) -> Vec3 {
+        let f = &self.f;
+        Vec3::new(f[U0][e], f[U0 + 1][e], f[U0 + 2][e])
+    }
+
+    /// Pair `e`'s centres.
+    pub fn centres(&self, e: usize) -> (Vec3, Vec3) {
+        let f = &self.f;
+        (
+            Vec3::new(f[CA][e], f[CA + 1][e], f[CA + 2][e]),
+            Vec3::new(f[CB][e], f[CB + 1][e], f[CB + 2][e]),
+        )
+    }
+
+    /// The records, in queue order.
+    pub fn tags(&self) -> &[T] {
+        &self.tags
+    }
+
+    /// Empties the queue.
+    pub fn clear(&mut self) {
+        self.len = 0;
+        self.tags.clear();
+    }
+
+    /// [`warm_newton`] of every queued pair, in queue order, into `out` (the queue stays).
+    pub fn solve(&mut self, tol: f64, out: &mut Vec<Warm>) {
+        out.clear();
+        let n = self.len;
+        if n == 0 {
+            return;
+        }
+        // A short group repeats its last pair in the unused lanes.
+        for row in self.f.iter_mut() {
+            let last = row[n - 1];
+            row[n..].fill(last);
+        }
+        match crate::lanes::simd() {
             // SAFETY: the CPU supports AVX-512F (`simd` checked).
-            return unsafe { lanes_avx512(pairs, tol, out) };
-        }
-        if crate::lanes::simd() != crate::lanes::Simd::Baseline {
+            #[cfg(target_arch = "x86_64")]
+            crate::lanes::Simd::Avx512 => unsafe { lanes_avx512(self, tol, out) },
             // SAFETY: the CPU supports AVX (`simd` checked).
-            return unsafe { lanes_avx(pairs, tol, out) };
+            #[cfg(target_arch = "x86_64")]
+            crate::lanes::Simd::Avx => unsafe { lanes_avx(self, tol, out) },
+            _ => lanes_body(self, tol, out),
         }
     }
-    lanes_body(pairs, tol, out)
+}
+
+/// [`warm_newton`] for up to [`PAIR_LANES`] pairs (the first ones of `pairs`), written into
+/// `out` (one per pair), through a [`LaneQueue`].
+pub fn warm_newton_lanes(pairs: &[WarmPair], tol: f64, out: &mut Vec<Warm>) {
+    let mut q = LaneQueue::default();
+    for p in pairs.iter().take(PAIR_LANES) {
+        q.push(p, ());
+    }
+    q.solve(tol, out);
 }
 
 /// [`lanes_body`] compiled for AVX-512F.
@@ -124,8 +247,8 @@ pub fn warm_newton_lanes<P: HasWarmPair>(pairs: &[P], tol: f64, out: &mut Vec<Wa
 /// The CPU must support AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn lanes_avx512<P: HasWarmPair>(pairs: &[P], tol: f64, out: &mut Vec<Warm>) {
-    lanes_body(pairs, tol, out)
+unsafe fn lanes_avx512<T>(q: &LaneQueue<T>, tol: f64, out: &mut Vec<Warm>) {
+    lanes_body(q, tol, out)
 }
 
 /// [`lanes_body`] compiled for AVX.
@@ -134,8 +257,8 @@ unsafe fn lanes_avx512<P: HasWarmPair>(pairs: &[P], tol: f64, out: &mut Vec<Warm
 /// The CPU must support AVX.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
-unsafe fn lanes_avx<P: HasWarmPair>(pairs: &[P], tol: f64, out: &mut Vec<Warm>) {
-    lanes_body(pairs, tol, out)
+unsafe fn lanes_avx<T>(q: &LaneQueue<T>, tol: f64, out: &mut Vec<Warm>) {
+    lanes_body(q, tol, out)
 }
 
 /// An ellipsoid per lane: centre and shape matrix M (xx, xy, xz, yy, yz, zz).
@@ -145,17 +268,28 @@ struct E {
     m: [Lf; 6],
 }
 
+/// The vector of rows `at`, `at + 1`, `at + 2` of the queue's fields.
+#[inline(always)]
+fn row3(f: &[[f64; PAIR_LANES]; FIELDS], at: usize) -> Vf {
+    Vf {
+        x: L(f[at]),
+        y: L(f[at + 1]),
+        z: L(f[at + 2]),
+    }
+}
+
 impl E {
-    /// `WorldEllipsoid::new`, lane by lane.
+    /// `WorldEllipsoid::new` of the body whose centre, orientation and semi-axes are the
+    /// queue's rows from `c`, `q`, `s`, lane by lane.
     #[inline(always)]
-    fn load<'p>(f: impl Fn(usize) -> &'p Placement) -> E {
+    fn load(f: &[[f64; PAIR_LANES]; FIELDS], c: usize, q: usize, s: usize) -> E {
         let q = Qf {
-            w: Lf::load(|e| f(e).orientation.w),
-            x: Lf::load(|e| f(e).orientation.x),
-            y: Lf::load(|e| f(e).orientation.y),
-            z: Lf::load(|e| f(e).orientation.z),
+            w: L(f[q]),
+            x: L(f[q + 1]),
+            y: L(f[q + 2]),
+            z: L(f[q + 3]),
         };
-        let ax = Vf::load_with(|e| f(e).semi_axes);
+        let ax = row3(f, s);
         let r = rotation_matrix(q);
         let a2 = [ax.x.mul(ax.x), ax.y.mul(ax.y), ax.z.mul(ax.z)];
         let m = |i: usize, j: usize| {
@@ -166,7 +300,7 @@ impl E {
                 .add(r[i][2].mul(a2[2]).mul(r[j][2]))
         };
         E {
-            c: Vf::load_with(|e| f(e).center),
+            c: row3(f, c),
             m: [m(0, 0), m(0, 1), m(0, 2), m(1, 1), m(1, 2), m(2, 2)],
         }
     }
@@ -277,13 +411,11 @@ fn gradient(t1: Vf, t2: Vf, wa: Vf, wb: Vf) -> (Lf, Lf, Lf) {
 }
 
 #[inline(always)]
-fn lanes_body<P: HasWarmPair>(pairs: &[P], tol: f64, out: &mut Vec<Warm>) {
-    let n = pairs.len().min(PAIR_LANES);
-    // Short groups repeat their last pair in the unused lanes.
-    let pair = |e: usize| pairs[e.min(n - 1)].warm_pair();
-    let (a, b) = (E::load(|e| &pair(e).a), E::load(|e| &pair(e).b));
-    let scale = Lf::load(|e| pair(e).scale);
-    let mut u = Vf::load_with(|e| pair(e).u0);
+fn lanes_body<T>(queue: &LaneQueue<T>, tol: f64, out: &mut Vec<Warm>) {
+    let (n, f) = (queue.len, &queue.f);
+    let (a, b) = (E::load(f, CA, QA, SA), E::load(f, CB, QB, SB));
+    let scale = L(f[SCALE]);
+    let mut u = row3(f, U0);
     let (g0, wa0, wb0) = gap(&a, &b, u);
     let (mut g, mut wa, mut wb) = (g0, wa0, wb0);
     let k = Lf::splat;
@@ -340,7 +472,7 @@ fn lanes_body<P: HasWarmPair>(pairs: &[P], tol: f64, out: &mut Vec<Warm>) {
         out.push(if apart.0[e] {
             Warm::Apart(g0.0[e])
         } else if scalar.0[e] {
-            let p = pairs[e].warm_pair();
+            let p = queue.pair(e);
             Warm::Found(contact_sq::newton_from(
                 &p.a.world(),
                 &p.b.world(),
