@@ -468,7 +468,7 @@ fn lanes_body<T>(queue: &LaneQueue<T>, tol: f64, out: &mut Vec<Warm>) {
     let ra = a.gaussian_radius(u, wa);
     let rb = b.gaussian_radius(u.neg(), wb);
     let point = wa.add(wb).mul_s(0.5);
-    for e in 0..n {
+    for (e, &passes) in iterations.iter().enumerate().take(n) {
         out.push(if apart.0[e] {
             Warm::Apart(g0.0[e])
         } else if scalar.0[e] {
@@ -489,7 +489,7 @@ fn lanes_body<T>(queue: &LaneQueue<T>, tol: f64, out: &mut Vec<Warm>) {
                 witness_b: wb.get(e),
                 radius_a: ra.0[e],
                 radius_b: rb.0[e],
-                iterations: iterations[e],
+                iterations: passes,
                 converged: true,
             })
         });
