@@ -19,8 +19,9 @@ use std::time::Instant;
 const REPEAT: usize = 200;
 const PASSES: usize = 10;
 
-/// `n` bodies with random state; spheres (isotropic) or 2:5:4 bodies.
-fn bodies(n: usize, spheres: bool) -> Particles {
+/// `n` bodies with random state; spheres (isotropic) or bodies of principal moments
+/// `moments`.
+fn bodies(n: usize, spheres: bool, moments: Vec3) -> Particles {
     let mut rng = Rng::new(7);
     let mut p = Particles::default();
     for k in 0..n {
@@ -37,7 +38,7 @@ fn bodies(n: usize, spheres: bool) -> Particles {
         p.inertia.push(if spheres {
             Vec3::new(4e-12, 4e-12, 4e-12)
         } else {
-            Vec3::new(2e-12, 5e-12, 4e-12)
+            moments
         });
         p.isotropic.push(spheres);
     }
@@ -72,7 +73,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     pool.install(|| {
         // Plain spheres: the fused drift against the scalar loop.
-        let (mut a, mut b) = (bodies(spheres, true), bodies(spheres, true));
+        let (mut a, mut b) = (bodies(spheres, true, Vec3::ZERO), bodies(spheres, true, Vec3::ZERO));
         let reference = a.pos.clone();
         let (mut sa, mut sb) = (reference.clone(), reference.clone());
         let lanes = best(spheres, || {
@@ -134,8 +135,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         println!(
             "second half kick, {spheres} spheres: {scalar:.1} ns per particle in a plain loop, {keep:.1} in kick_keep; same results: {same}"
         );
-        // Anisotropic bodies: kick, drift and free rotation.
-        let (mut a, mut b) = (bodies(aniso, false), bodies(aniso, false));
+        // Anisotropic bodies: kick, drift and free rotation; three different moments (the
+        // splitting), then symmetric tops (the exact flow).
+        for (kind, moments) in [
+            ("2:5:4 bodies", Vec3::new(2e-12, 5e-12, 4e-12)),
+            ("symmetric tops", Vec3::new(2e-12, 5e-12, 5e-12)),
+        ] {
+        let (mut a, mut b) = (bodies(aniso, false, moments), bodies(aniso, false, moments));
         let lanes = best(aniso, || kick_drift(&mut a, g, h, dt));
         let scalar = best(aniso, || {
             for k in 0..b.len() {
@@ -148,8 +154,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         });
         let same = a.pos == b.pos && a.quat == b.quat && a.omega == b.omega;
         println!(
-            "anisotropic kick, drift and free rotation, {aniso} bodies: {scalar:.1} ns per body one by one, {lanes:.1} in lanes; same results: {same}"
+            "anisotropic kick, drift and free rotation, {aniso} {kind}: {scalar:.1} ns per body one by one, {lanes:.1} in lanes; same results: {same}"
         );
+        }
     });
     Ok(())
 }

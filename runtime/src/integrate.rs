@@ -8,7 +8,9 @@
 //! the body axes, composed as 1(dt/2) 2(dt/2) 3(dt) 2(dt/2) 1(dt/2). The scheme is
 //! time-reversible, keeps |L| and the quaternion's norm (renormalised against round-off), and
 //! for isotropic bodies (spheres) reduces to the exact rotation by ω dt (evaluated without
-//! sin/cos for the small angle of a step, see [`Quat::from_small_rotation_vector`]).
+//! sin/cos for the small angle of a step, see [`Quat::from_small_rotation_vector`]). A
+//! symmetric top (two equal moments: spheroids, bodies of revolution) takes its exact flow
+//! instead ([`symmetric_top`]), two commuting rotations: no time-step error at all.
 
 use rayon::prelude::*;
 
@@ -119,9 +121,14 @@ pub fn kick_keep(
 }
 
 /// The free rotation of a rigid body with body-frame principal moments `inertia` and
-/// space-frame angular momentum `l` over `dt`, starting from orientation `q`.
+/// space-frame angular momentum `l` over `dt`, starting from orientation `q`: exact for a
+/// symmetric top (two equal moments, see [`symmetric_top`]), else the splitting of the
+/// module comment.
 #[inline]
 pub fn free_rotation(q: Quat, inertia: Vec3, l: Vec3, dt: f64) -> Quat {
+    if let Some(k) = symmetry_axis(inertia) {
+        return symmetric_top(q, inertia, l, dt, k);
+    }
     let mut q = q;
     let mut lb = q.rotate_inv(l).to_array();
     let inertia = inertia.to_array();
@@ -131,6 +138,46 @@ pub fn free_rotation(q: Quat, inertia: Vec3, l: Vec3, dt: f64) -> Quat {
         turn(&mut q, &mut lb, k, c, s);
     }
     q.renormalized()
+}
+
+/// The body axis of a symmetric top: the one whose moment differs from the two others, which
+/// are equal (bit for bit, as the closed-form moments of a body of revolution are); axis 0
+/// when all three are equal; `None` for three different moments.
+#[inline]
+pub fn symmetry_axis(inertia: Vec3) -> Option<usize> {
+    if inertia.y == inertia.z {
+        Some(0)
+    } else if inertia.x == inertia.z {
+        Some(1)
+    } else if inertia.x == inertia.y {
+        Some(2)
+    } else {
+        None
+    }
+}
+
+/// The exact free rotation of a symmetric top about body axis `k` (moment I∥ = `inertia[k]`,
+/// the other two I⊥): H = |L|²/(2I⊥) + (1/I∥ − 1/I⊥)·L_k²/2, and the two terms' flows
+/// commute (|L|² is conserved by any rotation, L_k by the rotation about L), so their
+/// composition is the exact motion: the turn about the symmetry axis by
+/// L_k (1/I∥ − 1/I⊥) dt, then about the body-frame momentum by |L| dt/I⊥ (Goldstein,
+/// Classical Mechanics, §5.6: the body cone and the space cone). Energy and |L| are kept to
+/// round-off at any step, and the precession has no time-step error.
+#[inline]
+pub fn symmetric_top(q: Quat, inertia: Vec3, l: Vec3, dt: f64, k: usize) -> Quat {
+    let mut q = q;
+    let mut lb = q.rotate_inv(l).to_array();
+    let inertia = inertia.to_array();
+    let perp = inertia[(k + 1) % 3];
+    let phi = lb[k] * (1.0 / inertia[k] - 1.0 / perp) * dt;
+    let (c, s) = half_angle(phi);
+    turn(&mut q, &mut lb, k, c, s);
+    let lbv = Vec3::new(lb[0], lb[1], lb[2]);
+    let n = lbv.norm();
+    let (c, s) = half_angle(n / perp * dt);
+    let axis = if n > 0.0 { lbv / n } else { Vec3::ZERO };
+    q.compose(Quat::new(c, axis.x * s, axis.y * s, axis.z * s))
+        .renormalized()
 }
 
 /// One flow of [`free_rotation`]: the exact rotation about body axis `k` by φ (cos and sin of
@@ -182,7 +229,10 @@ pub fn kick_drift(p: &mut Particles, gravity: Vec3, h: f64, dt: f64) {
         let mut k = 0;
         while k < n {
             let end = (k + ALANES).min(n);
-            if end - k == ALANES && iso[k..end].iter().all(|&i| !i) {
+            let top = (end - k == ALANES && iso[k..end].iter().all(|&i| !i))
+                .then(|| Top::of(&inertia[k..end]))
+                .flatten();
+            if let Some(top) = top {
                 let r = k..end;
                 aniso_lanes(
                     AnisoBlock {
@@ -196,6 +246,7 @@ pub fn kick_drift(p: &mut Particles, gravity: Vec3, h: f64, dt: f64) {
                         t: &t[r.clone()],
                         inertia: &inertia[r],
                     },
+                    top,
                     gravity,
                     h,
                     dt,
@@ -214,6 +265,25 @@ pub fn kick_drift(p: &mut Particles, gravity: Vec3, h: f64, dt: f64) {
             k = end;
         }
     });
+}
+
+/// The kind of free rotation every body of a group of lanes takes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Top {
+    /// Three different moments: the splitting.
+    General,
+    /// Symmetric tops about body axis `k`: the exact flow.
+    Symmetric(usize),
+}
+
+impl Top {
+    /// The kind shared by all of `inertia`, or `None` if they differ (the group then goes body
+    /// by body, so that each body takes its own scalar formula).
+    fn of(inertia: &[Vec3]) -> Option<Top> {
+        let kind = |i: &Vec3| symmetry_axis(*i).map_or(Top::General, Top::Symmetric);
+        let first = kind(inertia.first()?);
+        inertia.iter().all(|i| kind(i) == first).then_some(first)
+    }
 }
 
 /// [`ALANES`] anisotropic bodies of a block of [`kick_drift`]: position, velocity, force,
@@ -236,19 +306,32 @@ struct AnisoBlock<'a> {
 /// each waiting for the last); one body at a time it took about 100 ns, a fifth of an
 /// ellipsoid run. A lane whose rotation needs `sin_cos` or a full normalisation redoes it
 /// with [`free_rotation`] (what the scalar path does then), so the bits are the same.
-fn aniso_lanes(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) {
+fn aniso_lanes(b: AnisoBlock, top: Top, gravity: Vec3, h: f64, dt: f64) {
+    // One compiled body per kind of rotation (K = 3: the splitting; 0, 1, 2: the symmetric
+    // top about that axis), so that neither carries the other's code.
+    match top {
+        Top::General => aniso_lanes_k::<3>(b, gravity, h, dt),
+        Top::Symmetric(0) => aniso_lanes_k::<0>(b, gravity, h, dt),
+        Top::Symmetric(1) => aniso_lanes_k::<1>(b, gravity, h, dt),
+        Top::Symmetric(_) => aniso_lanes_k::<2>(b, gravity, h, dt),
+    }
+}
+
+/// [`aniso_lanes`] for one kind of rotation `K`, with the instruction set of `lanes::simd`.
+#[inline(always)]
+fn aniso_lanes_k<const K: usize>(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) {
     #[cfg(target_arch = "x86_64")]
     {
         if crate::lanes::simd() == crate::lanes::Simd::Avx512 {
             // SAFETY: the CPU supports AVX-512F (`simd` checked).
-            return unsafe { aniso_lanes_avx512(b, gravity, h, dt) };
+            return unsafe { aniso_lanes_avx512::<K>(b, gravity, h, dt) };
         }
         if crate::lanes::simd() != crate::lanes::Simd::Baseline {
             // SAFETY: the CPU supports AVX (`simd` checked).
-            return unsafe { aniso_lanes_avx(b, gravity, h, dt) };
+            return unsafe { aniso_lanes_avx::<K>(b, gravity, h, dt) };
         }
     }
-    aniso_lanes_body(b, gravity, h, dt)
+    aniso_lanes_body::<K>(b, gravity, h, dt)
 }
 
 /// [`aniso_lanes_body`] compiled for AVX-512F.
@@ -257,8 +340,8 @@ fn aniso_lanes(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) {
 /// The CPU must support AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn aniso_lanes_avx512(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) {
-    aniso_lanes_body(b, gravity, h, dt)
+unsafe fn aniso_lanes_avx512<const K: usize>(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) {
+    aniso_lanes_body::<K>(b, gravity, h, dt)
 }
 
 /// [`aniso_lanes_body`] compiled for AVX.
@@ -267,14 +350,14 @@ unsafe fn aniso_lanes_avx512(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) {
 /// The CPU must support AVX.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
-unsafe fn aniso_lanes_avx(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) {
-    aniso_lanes_body(b, gravity, h, dt)
+unsafe fn aniso_lanes_avx<const K: usize>(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) {
+    aniso_lanes_body::<K>(b, gravity, h, dt)
 }
 
 /// The portable body of [`aniso_lanes`]: the bodies' fields transposed into lanes
 /// ([`lane`]), the same operations as [`kick_drift_one`] in the same order, and back.
 #[inline(always)]
-fn aniso_lanes_body(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) {
+fn aniso_lanes_body<const K: usize>(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) {
     use lane::{Q, V};
     let (x, v, f, m) = (
         &mut b.x[..ALANES],
@@ -291,7 +374,11 @@ fn aniso_lanes_body(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) {
     let mom = V::load(l).add(V::load(t).mul_s(h));
     let inert = V::load(inertia);
     let q_old: [Quat; ALANES] = std::array::from_fn(|e| q[e]);
-    let (qn, ok) = lane::free_rotation_series(Q::load(q), inert, mom, dt);
+    let (qn, ok) = if K == 3 {
+        lane::free_rotation_series(Q::load(q), inert, mom, dt)
+    } else {
+        lane::symmetric_top_series(Q::load(q), inert, mom, dt, K)
+    };
     let wn = lane::omega_from_angmom(qn, inert, mom);
     vel.store(v);
     pos.store(x);
@@ -311,6 +398,7 @@ fn aniso_lanes_body(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) {
 mod lane {
     use super::ALANES;
     use crate::lanes;
+    use crate::math::Vec3;
 
     pub type L = lanes::L<ALANES>;
     pub type B = lanes::B<ALANES>;
@@ -336,6 +424,40 @@ mod lane {
         (c, s, x2.lt(1e-4))
     }
 
+    /// `turn`: the rotation about body axis `k` applied to `q` and, by −φ, to `lb`.
+    #[inline(always)]
+    fn turn(q: Q, lb: &mut [L; 3], k: usize, c: L, s: L) -> Q {
+        let zero = L::splat(0.0);
+        let r = match k {
+            0 => Q {
+                w: c,
+                x: s,
+                y: zero,
+                z: zero,
+            },
+            1 => Q {
+                w: c,
+                x: zero,
+                y: s,
+                z: zero,
+            },
+            _ => Q {
+                w: c,
+                x: zero,
+                y: zero,
+                z: s,
+            },
+        };
+        let q = q.compose(r);
+        let cp = c.mul(c).sub(s.mul(s));
+        let sp = L::splat(2.0).mul(s).mul(c);
+        let (i, j) = ((k + 1) % 3, (k + 2) % 3);
+        let (li, lj) = (lb[i], lb[j]);
+        lb[i] = cp.mul(li).add(sp.mul(lj));
+        lb[j] = sp.neg().mul(li).add(cp.mul(lj));
+        q
+    }
+
     /// `free_rotation` when every half angle takes the series and the product the one-step
     /// renormalisation, and whether they all did.
     #[inline(always)]
@@ -349,37 +471,44 @@ mod lane {
             let phi = lb[k].div(inertia[k]).mul(L::splat(tau)).mul(L::splat(dt));
             let (c, s, small) = half_angle_series(phi);
             ok = ok.and(small);
-            let zero = L::splat(0.0);
-            let r = match k {
-                0 => Q {
-                    w: c,
-                    x: s,
-                    y: zero,
-                    z: zero,
-                },
-                1 => Q {
-                    w: c,
-                    x: zero,
-                    y: s,
-                    z: zero,
-                },
-                _ => Q {
-                    w: c,
-                    x: zero,
-                    y: zero,
-                    z: s,
-                },
-            };
-            q = q.compose(r);
-            let cp = c.mul(c).sub(s.mul(s));
-            let sp = L::splat(2.0).mul(s).mul(c);
-            let (i, j) = ((k + 1) % 3, (k + 2) % 3);
-            let (li, lj) = (lb[i], lb[j]);
-            lb[i] = cp.mul(li).add(sp.mul(lj));
-            lb[j] = sp.neg().mul(li).add(cp.mul(lj));
+            q = turn(q, &mut lb, k, c, s);
         }
         let (r, unit) = q.renormalized_step();
         (r, ok.and(unit))
+    }
+
+    /// `symmetric_top` when both half angles take the series and the product the one-step
+    /// renormalisation, and whether they did.
+    #[inline(always)]
+    pub fn symmetric_top_series(q: Q, inertia: V, l: V, dt: f64, k: usize) -> (Q, B) {
+        let lb = q.rotate_inv(l);
+        let mut lb = [lb.x, lb.y, lb.z];
+        let inertia = [inertia.x, inertia.y, inertia.z];
+        let perp = inertia[(k + 1) % 3];
+        let one = L::splat(1.0);
+        let phi = lb[k]
+            .mul(one.div(inertia[k]).sub(one.div(perp)))
+            .mul(L::splat(dt));
+        let (c, s, small) = half_angle_series(phi);
+        let q = turn(q, &mut lb, k, c, s);
+        let lbv = V {
+            x: lb[0],
+            y: lb[1],
+            z: lb[2],
+        };
+        let n = lbv.norm();
+        let (c, s, small2) = half_angle_series(n.div(perp).mul(L::splat(dt)));
+        let axis = n
+            .gt(L::splat(0.0))
+            .select_v(lbv.div_l(n), V::splat(Vec3::ZERO));
+        let q = q.compose(Q {
+            w: c,
+            x: axis.x.mul(s),
+            y: axis.y.mul(s),
+            z: axis.z.mul(s),
+        });
+        let (r, unit) = q.renormalized_step();
+        (r, small.and(small2).and(unit))
     }
 
     /// `omega_from_angmom`.
@@ -921,8 +1050,10 @@ mod tests {
     }
 
     /// The fused kick and drift (anisotropic bodies in groups of lanes, vectorised) gives the
-    /// bits of [`kick_drift_one`] body by body: all-anisotropic groups, mixed groups,
-    /// remainders, and lanes that need `sin_cos` (fast spin) or a full normalisation.
+    /// bits of [`kick_drift_one`] body by body: all-anisotropic groups of three different
+    /// moments and of symmetric tops (about body axes 0 and 2), groups that mix them, groups
+    /// with isotropic bodies, remainders, and lanes that need `sin_cos` (fast spin) or a full
+    /// normalisation.
     #[test]
     fn aniso_lanes_match_kick_drift_one() {
         let (g, h, dt) = (Vec3::new(0.0, 0.0, -9.81), 5e-6, 1e-5);
@@ -931,7 +1062,13 @@ mod tests {
             if all_aniso {
                 a.isotropic.iter_mut().for_each(|i| *i = false);
                 for (k, i) in a.inertia.iter_mut().enumerate() {
-                    *i = Vec3::new(2e-12, 5e-12 + 1e-13 * (k % 5) as f64, 5e-12);
+                    *i = match k {
+                        0..400 => Vec3::new(2e-12, 5e-12 + 1e-13 * (1 + k % 5) as f64, 5e-12),
+                        400..800 => Vec3::new(2e-12, 5e-12, 5e-12),
+                        800..900 => Vec3::new(3e-12, 3e-12, 5e-12),
+                        _ if k % 2 == 0 => Vec3::new(2e-12, 4e-12, 5e-12),
+                        _ => Vec3::new(2e-12, 5e-12, 5e-12),
+                    };
                 }
             }
             // A quaternion off unit norm (the full normalisation).

@@ -92,3 +92,63 @@ fn intermediate_axis_flips_and_the_others_do_not() {
         assert!(!flip && min_along > 0.99, "axis {axis} moved: {min_along}");
     }
 }
+
+/// A torque-free prolate spheroid (2:1:1, a symmetric top: I₁ < I₂ = I₃ = I⊥) against the
+/// closed-form motion (Goldstein, Classical Mechanics, §5.6): its symmetry axis keeps its
+/// angle to L and precesses about L at |L|/I⊥, and in the body frame L turns about the
+/// symmetry axis at L₁(1/I₁ − 1/I⊥) (the body cone). `free_rotation` takes the exact flow
+/// for equal moments, so with a coarse step (ω·dt = 0.05, 4 000 steps, about 30 turns) the
+/// phases match to 1e-9 rad and the energy to 1e-13, where a second-order splitting would be
+/// off by about (ω dt)² per radian of phase.
+#[test]
+fn symmetric_top_precesses_at_the_analytic_rates() {
+    let i = inertia(2e-3, 1e-3, 1e-3);
+    assert_eq!(
+        i.y, i.z,
+        "the spheroid's transverse moments are not equal bit for bit"
+    );
+    let l = Vec3::new(0.6, 0.3, -0.5) * 1e-9;
+    let q0 = Quat::from_axis_angle(Vec3::new(1.0, 2.0, 0.5) / 2.29128784747792, 0.7);
+    let lhat = l / l.norm();
+    let lb0 = q0.rotate_inv(l);
+    let perp = i.y;
+    let omega = l.norm() / i.x;
+    let dt = 0.05 / omega;
+    let e0 = energy(q0, i, l);
+    // The symmetry axis in space, and its part across L.
+    let axis = |q: Quat| q.rotate(Vec3::new(1.0, 0.0, 0.0));
+    let across = |a: Vec3| a - lhat * a.dot(lhat);
+    let (a0, p0) = (axis(q0), across(axis(q0)));
+    let wrap = |x: f64| {
+        (x + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI
+    };
+    let mut q = q0;
+    let steps = 4000;
+    for n in 1..=steps {
+        q = free_rotation(q, i, l, dt);
+        let t = n as f64 * dt;
+        let (a, p) = (axis(q), across(axis(q)));
+        assert!(
+            (a.dot(lhat) - a0.dot(lhat)).abs() < 1e-12,
+            "nutation at step {n}"
+        );
+        // Precession of the symmetry axis about L.
+        let turned = p0.cross(p).dot(lhat).atan2(p0.dot(p));
+        let want = wrap(l.norm() / perp * t);
+        assert!(
+            wrap(turned - want).abs() < 1e-9,
+            "precession at step {n}: {turned} vs {want}"
+        );
+        // The body cone: L in the body frame turns about the symmetry axis.
+        let lb = q.rotate_inv(l);
+        assert!((lb.x - lb0.x).abs() < 1e-12 * l.norm(), "L₁ at step {n}");
+        let body = (lb0.y * lb.z - lb0.z * lb.y).atan2(lb0.y * lb.y + lb0.z * lb.z);
+        let want = wrap(-lb0.x * (1.0 / i.x - 1.0 / perp) * t);
+        assert!(
+            wrap(body - want).abs() < 1e-9,
+            "body cone at step {n}: {body} vs {want}"
+        );
+    }
+    let e = energy(q, i, l);
+    assert!((e - e0).abs() <= 1e-13 * e0, "energy {e0} → {e}");
+}
