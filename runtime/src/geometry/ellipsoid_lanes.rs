@@ -1,6 +1,6 @@
 //! The warm-started contact of ellipsoid pairs (spheres included), [`PAIR_LANES`] pairs at a
 //! time: [`contact_sq::gap`] along last step's direction, then the Newton ascent of
-//! [`contact_sq::newton_from`] on two [`WorldEllipsoid`]s, in lanes ([`crate::lanes`]).
+//! [`contact_sq::newton_from`] on two [`WorldEllipsoid`]s, in lanes (`runtime::lanes`).
 //!
 //! Lane by lane the result has the bits of the scalar code: every operation is the scalar
 //! one in the same order (Rust does not contract a multiply and an add into one rounding).

@@ -11,7 +11,7 @@
 //! form of signed tetrahedra from a reference point (Mirtich 1996 integrates the same surface
 //! by projected face integrals; the tetrahedron form is simpler and equally exact). A
 //! tetrahedron's second moment follows from the Dirichlet moments of barycentric
-//! coordinates, E[λᵢλⱼ] = (1 + δᵢⱼ)/20: ∫ x xᵀ dV = V/20 (Σᵢ qᵢqᵢᵀ + s sᵀ), s = Σᵢ qᵢ
+//! coordinates, E\[λᵢλⱼ\] = (1 + δᵢⱼ)/20: ∫ x xᵀ dV = V/20 (Σᵢ qᵢqᵢᵀ + s sᵀ), s = Σᵢ qᵢ
 //! (Tonon 2005, J. Math. Stat. 1, gives the same in components).
 
 use super::{GeometryError, MassProperties, Obb, SupportMap};
