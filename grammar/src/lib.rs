@@ -1,6 +1,6 @@
 //! The dem case language: grammar, syntax tree, parser and formatter.
 //!
-//! `parse` turns source text into an [`ast::File`] with spans on every node; [`format`]
+//! `parse` turns source text into an [`ast::File`] with spans on every node; [`format()`]
 //! prints a file canonically, keeping its comments. Meaning (names, units, types) is the
 //! compiler's business, not this crate's.
 
