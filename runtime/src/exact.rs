@@ -238,9 +238,9 @@ fn as_geometry(c: PolyContact, ra: f64, rb: f64) -> ContactGeometry {
 
 /// The contact of a pair with at least one polyhedron; the other body is a polyhedron, a
 /// plain sphere, or an ellipsoid or superquadric (through [`sq_poly`]).
-fn poly_pair(ba: &Body, bb: &Body, warm: Option<Vec3>, u0: Vec3) -> Result<ContactGeometry, Vec3> {
+fn poly_pair(ba: &Body, bb: &Body, warm: Option<Vec3>, u0: Vec3) -> Result<ContactGeometry, Apart> {
     match (ba.surf, bb.surf) {
-        (Surface::Poly(pa), Surface::Poly(pb)) => polytope::poly_poly(
+        (Surface::Poly(pa), Surface::Poly(pb)) => polytope::poly_poly_gap(
             pa,
             ba.center,
             ba.orientation,
@@ -250,11 +250,12 @@ fn poly_pair(ba: &Body, bb: &Body, warm: Option<Vec3>, u0: Vec3) -> Result<Conta
             warm,
             EdgePairs::Pruned,
         )
-        .map(|c| as_geometry(c, ba.cap, bb.cap)),
+        .map(|c| as_geometry(c, ba.cap, bb.cap))
+        .map_err(|(dir, gap)| Apart { dir, gap }),
         (Surface::Poly(pa), Surface::Smooth(_)) if bb.sphere => {
             polytope::poly_sphere(pa, ba.center, ba.orientation, bb.center, bb.size)
                 .map(|c| as_geometry(c, ba.cap, bb.cap))
-                .ok_or(u0)
+                .ok_or(Apart::direction(u0))
         }
         (Surface::Smooth(_), Surface::Poly(pb)) if ba.sphere => {
             polytope::poly_sphere(pb, bb.center, bb.orientation, ba.center, ba.size)
@@ -268,9 +269,11 @@ fn poly_pair(ba: &Body, bb: &Body, warm: Option<Vec3>, u0: Vec3) -> Result<Conta
                         bb.cap,
                     )
                 })
-                .ok_or(u0)
+                .ok_or(Apart::direction(u0))
         }
-        (Surface::Smooth(sa), Surface::Poly(pb)) => smooth_poly(ba, &sa, bb, pb, warm),
+        (Surface::Smooth(sa), Surface::Poly(pb)) => {
+            smooth_poly(ba, &sa, bb, pb, warm).map_err(Apart::direction)
+        }
         (Surface::Poly(pa), Surface::Smooth(sb)) => {
             // The kernel's normal runs from the smooth body: turn the pair around.
             smooth_poly(bb, &sb, ba, pa, warm.map(|w| -w))
@@ -282,9 +285,9 @@ fn poly_pair(ba: &Body, bb: &Body, warm: Option<Vec3>, u0: Vec3) -> Result<Conta
                     radius_b: c.radius_a,
                     ..c
                 })
-                .map_err(|u| -u)
+                .map_err(|u| Apart::direction(-u))
         }
-        (Surface::Smooth(_), Surface::Smooth(_)) => Err(u0),
+        (Surface::Smooth(_), Surface::Smooth(_)) => Err(Apart::direction(u0)),
     }
 }
 
@@ -481,7 +484,7 @@ pub fn prepare(
         (Surface::Smooth(sa), Surface::Smooth(sb)) => {
             smooth_pair(&ba, &sa, &bb, &sb, u0, warm.is_some())
         }
-        _ => poly_pair(&ba, &bb, warm, u0).map_err(Apart::direction),
+        _ => poly_pair(&ba, &bb, warm, u0),
     };
     match found {
         Ok(c) => Some(contact_record(

@@ -414,58 +414,89 @@ fn elastic_ellipsoids_conserve_energy() {
     assert!(rel(e1, e0) < 5e-3, "energy {e0} → {e1}");
 }
 
+/// Final positions, velocities, orientations and angular velocities (bits), the pairs the skip
+/// left out, and the contacts summed over the steps, for `count` bodies of each of `shapes`
+/// settling under gravity with friction in a closed box for `steps` steps, with or without
+/// the skip.
+fn settle_with_skip(
+    shapes: Vec<ShapeKind>,
+    count: u64,
+    steps: usize,
+    skip: bool,
+) -> (Vec<u64>, u64, usize) {
+    let young = 1e7;
+    let mut sc = scene_of(shapes, young, 0.006);
+    sc.domain.walls = Some(0);
+    sc.gravity = [0.0, 0.0, -9.81];
+    scatter_groups(&mut sc, |_| count, 0.2, [3, 5, 17]);
+    let mut sim = Simulation::new(
+        &sc,
+        vec![hertz_mindlin(0.5, 0.3)],
+        gas_time_step(young),
+        std::path::Path::new("."),
+    )
+    .expect("simulation");
+    sim.set_separation_skip(skip);
+    let mut contacts = 0;
+    for _ in 0..steps {
+        sim.step().expect("step");
+        contacts += sim.stats().contacts;
+    }
+    let p = sim.particles();
+    let bits: Vec<u64> = (0..p.len())
+        .flat_map(|i| {
+            let (x, v, q, w) = (p.pos[i], p.vel[i], p.quat[i], p.omega[i]);
+            [
+                x.x, x.y, x.z, v.x, v.y, v.z, q.w, q.x, q.y, q.z, w.x, w.y, w.z,
+            ]
+        })
+        .map(f64::to_bits)
+        .collect();
+    (bits, sim.skipped_pairs(), contacts)
+}
+
 /// The skip of candidate pairs known to be apart (`exact::Travel`: apart along a direction by
 /// more than the bodies have moved since) is exact: ellipsoids, an oblate body and spheres
 /// settling under gravity with friction in a closed box give the same bits with and without
 /// it, over 6 000 steps in which it skips some 14 000 candidate tests (5 000 required).
 #[test]
 fn skipping_pairs_known_apart_changes_no_result() {
-    let young = 1e7;
-    let run = |skip: bool| {
-        let mut sc = scene_of(
-            vec![
-                ellipsoid(2e-3, 1e-3, 1e-3),
-                ellipsoid(1.5e-3, 1e-3, 0.6e-3),
-                ShapeKind::Sphere { radius: 1e-3 },
-            ],
-            young,
-            0.006,
-        );
-        sc.domain.walls = Some(0);
-        sc.gravity = [0.0, 0.0, -9.81];
-        scatter_groups(&mut sc, |_| 4, 0.2, [3, 5, 17]);
-        let mut sim = Simulation::new(
-            &sc,
-            vec![hertz_mindlin(0.5, 0.3)],
-            gas_time_step(young),
-            std::path::Path::new("."),
-        )
-        .expect("simulation");
-        sim.set_separation_skip(skip);
-        let mut contacts = 0;
-        for _ in 0..6000 {
-            sim.step().expect("step");
-            contacts += sim.stats().contacts;
-        }
-        let p = sim.particles();
-        let bits: Vec<u64> = (0..p.len())
-            .flat_map(|i| {
-                let (x, v, q, w) = (p.pos[i], p.vel[i], p.quat[i], p.omega[i]);
-                [
-                    x.x, x.y, x.z, v.x, v.y, v.z, q.w, q.x, q.y, q.z, w.x, w.y, w.z,
-                ]
-            })
-            .map(f64::to_bits)
-            .collect();
-        (bits, sim.skipped_pairs(), contacts)
+    let shapes = || {
+        vec![
+            ellipsoid(2e-3, 1e-3, 1e-3),
+            ellipsoid(1.5e-3, 1e-3, 0.6e-3),
+            ShapeKind::Sphere { radius: 1e-3 },
+        ]
     };
-    let (with, skipped, contacts) = run(true);
-    let (without, none, _) = run(false);
+    let (with, skipped, contacts) = settle_with_skip(shapes(), 4, 6000, true);
+    let (without, none, _) = settle_with_skip(shapes(), 4, 6000, false);
     assert_eq!(none, 0);
     assert!(
         contacts > 1000,
         "too few contacts to test anything: {contacts}"
     );
     assert!(skipped > 5000, "the skip hardly acted: {skipped} pairs");
+    assert!(with == without, "the skip changed the result");
+}
+
+/// The same for polyhedra (cubes and icosahedra, whose warm separating axes give the gap)
+/// with spheres, eight of each over 20 000 steps: some 139 000 skips (100 000 required).
+#[test]
+fn skipping_polyhedron_pairs_known_apart_changes_no_result() {
+    let shapes = || {
+        vec![
+            cube(0.8e-3),
+            icosahedron(1.1e-3),
+            ShapeKind::Sphere { radius: 1e-3 },
+        ]
+    };
+    let (with, skipped, contacts) = settle_with_skip(shapes(), 8, 20_000, true);
+    let (without, none, _) = settle_with_skip(shapes(), 8, 20_000, false);
+    assert_eq!(none, 0);
+    assert!(
+        contacts > 10_000,
+        "too few contacts to test anything: {contacts}"
+    );
+    assert!(skipped > 100_000, "the skip hardly acted: {skipped} pairs");
     assert!(with == without, "the skip changed the result");
 }

@@ -392,13 +392,29 @@ pub fn poly_poly(
     warm: Option<Vec3>,
     edge_pairs: EdgePairs,
 ) -> Result<PolyContact, Vec3> {
+    poly_poly_gap(a, ca, qa, b, cb, qb, warm, edge_pairs).map_err(|(u, _)| u)
+}
+
+/// [`poly_poly`], with the separating direction's gap (the support functions' u·(c_b − c_a)
+/// − h_a(u) − h_b(−u), positive) where the warm direction separated the bodies, else 0.
+#[allow(clippy::too_many_arguments)]
+pub fn poly_poly_gap(
+    a: &Polytope,
+    ca: Vec3,
+    qa: Quat,
+    b: &Polytope,
+    cb: Vec3,
+    qb: Quat,
+    warm: Option<Vec3>,
+    edge_pairs: EdgePairs,
+) -> Result<PolyContact, (Vec3, f64)> {
     let ra = Mat3::from_quat(qa);
     let rb = Mat3::from_quat(qb);
     let d = cb - ca;
     if let Some(u) = warm {
         let gap = u.dot(d) - a.support_value(ra.mul_t(u)) - b.support_value(-rb.mul_t(u));
         if gap > 0.0 {
-            return Err(u);
+            return Err((u, gap));
         }
     }
     // Everything in a's frame: x_a = r · x_b + t.
@@ -411,7 +427,7 @@ pub fn poly_poly(
             normal: ra.mul(normal),
             point: ca + ra.mul(point),
         }),
-        Err(u) => Err(ra.mul(u)),
+        Err(u) => Err((ra.mul(u), 0.0)),
     }
 }
 
