@@ -341,8 +341,13 @@ fn solve<A: Convex, B: Convex>(
     };
     // A NaN distance goes on as a contact: its force is then non-finite and the monitor
     // stops the run with the cause, instead of the pair silently passing through.
+    // The distance of an apart pair is its gap along the normal (the support functions
+    // there), so it is a budget like the warm test's.
     if c.distance >= 0.0 {
-        Err(Apart::direction(c.normal))
+        Err(Apart {
+            dir: c.normal,
+            gap: c.distance,
+        })
     } else {
         Ok(c)
     }
@@ -523,7 +528,7 @@ pub fn finish(
         Warm::Found(c) if c.distance >= 0.0 => PairResult {
             contact: None,
             dir: c.normal,
-            gap: 0.0,
+            gap: c.distance,
         },
         Warm::Found(c) => contact_record(
             p.i as usize,
