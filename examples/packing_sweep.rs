@@ -9,7 +9,7 @@
 //! with `--no-run` only the merged rows are charted.
 //!
 //! `cargo run --release --example packing_sweep -- [COUNT] [--aspects 1,1.8,3] [--width 30mm]
-//!  [--set duration=1.5s …]
+//!  [--set duration=1.5s …] [--case variant.dem]
 //!  [--seeds 9,21] [--merge old.csv] [--svg docs/data/packing_vs_aspect.svg] > new.csv`
 
 use dem_compiler::kernels::{assemble, LawEngine, Specialise};
@@ -71,7 +71,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let path = args.get(i + 1).ok_or("--merge needs a CSV file")?;
         points.extend(read_points(&std::fs::read_to_string(path)?)?);
     }
-    let case = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/ellipsoid_packing.dem");
+    // `--case FILE`: a variant of the case (another law, say) with the same parameters.
+    let case = value("--case").map_or_else(
+        || Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/ellipsoid_packing.dem"),
+        std::path::PathBuf::from,
+    );
     let src = std::fs::read(&case)?;
     println!("aspect,seed,particles,packing_fraction,kinetic_energy_final_j,wall_time_s");
     let no_run = args.iter().any(|a| a == "--no-run");

@@ -14,7 +14,10 @@
 //! last separating direction still separates it is rejected with two support-map
 //! evaluations (any direction with a positive gap proves separation). A sphere in a mixed
 //! pair is an ellipsoid with equal semi-axes, so every pair of kinds (sphere, clump,
-//! ellipsoid, superquadric) has its kernel.
+//! ellipsoid, superquadric) has its kernel. A pair apart by a known gap is skipped while the
+//! two bodies have moved less than that gap ([`Travel`]); the Newton ascents of ellipsoid
+//! pairs are queued by [`prepare`] and run many at a time in lanes
+//! ([`crate::geometry::ellipsoid_lanes`]), then recorded by [`finish`].
 //!
 //! **Polyhedra** meet polyhedra through the separating-axis test of
 //! [`crate::geometry::polytope`], spheres through the closest point of their surface, and
