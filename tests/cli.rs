@@ -249,3 +249,48 @@ fn run_refuses_a_case_with_errors() {
     assert!(err.contains("did you mean `hertz_mindlin`?"), "{err}");
     assert!(!dir.join("summary.json").exists());
 }
+
+/// The lane kernels give the same bits at every instruction-set level (`DEM_SIMD` caps it):
+/// 400 spheroids settling for 6 000 steps on 2 threads, with pair and wall contacts (the
+/// ellipsoid lanes, the 16-lane free rotation of symmetric tops), by AVX-512 or AVX where the
+/// CPU has them and by the baseline.
+#[test]
+fn simd_levels_give_the_same_bits() {
+    let run = |level: Option<&str>| {
+        let dir = tmp(&format!("simd_{}", level.unwrap_or("auto")));
+        let mut cmd = dem();
+        cmd.args([
+            "run",
+            "--set",
+            "count=400",
+            "--steps",
+            "6000",
+            "--threads",
+            "2",
+            "--out",
+        ])
+        .arg(&dir)
+        .arg(root().join("cases/settle_ellipsoids.dem"));
+        match level {
+            Some(l) => cmd.env("DEM_SIMD", l),
+            None => cmd.env_remove("DEM_SIMD"),
+        };
+        let out = cmd.output().expect("runs");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let summary: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join("summary.json")).expect("summary"),
+        )
+        .expect("json");
+        let contacts = summary["contacts_final"].as_u64().expect("contacts");
+        let energy = summary["kinetic_energy_final_j"].as_f64().expect("energy");
+        (contacts, energy.to_bits())
+    };
+    let auto = run(None);
+    assert!(auto.0 > 50, "too few contacts to test anything: {}", auto.0);
+    assert_eq!(run(Some("off")), auto);
+    assert_eq!(run(Some("avx")), auto);
+}
