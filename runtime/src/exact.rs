@@ -737,8 +737,9 @@ pub struct Travel {
     pub travel: Vec<f64>,
     pos: Vec<Vec3>,
     quat: Vec<Quat>,
-    /// Counts restarts (a change of the sphere count, or an explicit [`Travel::restart`]):
-    /// budgets recorded under another epoch are void.
+    /// Counts restarts (spheres removed, or an explicit [`Travel::restart`]): budgets
+    /// recorded under another epoch are void. Appended spheres start from zero without a
+    /// restart (their pairs have no budgets yet).
     pub epoch: u64,
 }
 
@@ -761,13 +762,19 @@ impl Travel {
                 Quat::IDENTITY
             }
         };
-        if self.travel.len() != n {
-            self.travel = vec![0.0; n];
-            self.pos = sph.pos.clone();
-            self.quat = (0..n).map(quat_of).collect();
-            self.epoch += 1;
-            return;
+        if self.travel.len() > n {
+            // Spheres removed (indices renamed): start again, voiding the budgets.
+            self.restart();
         }
+        if self.travel.is_empty() && n > 0 {
+            self.epoch += 1;
+        }
+        // Spheres appended (a pour, an insertion): theirs start here; the others' bounds
+        // and budgets go on.
+        let old = self.travel.len();
+        self.travel.resize(n, 0.0);
+        self.pos.extend_from_slice(&sph.pos[old..n]);
+        self.quat.extend((old..n).map(quat_of));
         // Parallel: a scene of many spheres and few exact bodies pays this per sphere.
         self.travel
             .par_iter_mut()
