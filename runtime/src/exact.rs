@@ -45,7 +45,7 @@
 
 use crate::contact::{Bodies, ContactGeom, PairProps};
 use crate::geometry::contact_sq::{self, ContactGeometry, Convex, Placed, WorldEllipsoid};
-use crate::geometry::ellipsoid_lanes::{self, LaneQueue, Placement, Warm, WarmPair};
+use crate::geometry::ellipsoid_lanes::{LaneQueue, Placement, Warm, WarmPair};
 use crate::geometry::polytope::{self, EdgePairs, PolyContact, Polytope};
 use crate::geometry::sq_poly::{sq_poly, PlacedPolytope, Radii, Search};
 use crate::geometry::superquadric::Superquadric;
@@ -202,6 +202,31 @@ impl Apart {
     fn direction(dir: Vec3) -> Apart {
         Apart { dir, gap: 0.0 }
     }
+
+    /// The pair result of a pair found apart.
+    fn result(self) -> PairResult {
+        PairResult {
+            contact: None,
+            dir: self.dir,
+            gap: self.gap,
+        }
+    }
+}
+
+/// What the warm-started ascent from `u0` found, as a contact or the pair apart. A NaN
+/// distance goes on as a contact: its force is then non-finite and the monitor stops the run
+/// with the cause, instead of the pair silently passing through. The distance of an apart
+/// pair is its gap along the normal (the support functions there), so it is a budget like
+/// the warm test's.
+fn settle(w: Warm, u0: Vec3) -> Result<ContactGeometry, Apart> {
+    match w {
+        Warm::Apart(gap) => Err(Apart { dir: u0, gap }),
+        Warm::Found(c) if c.distance >= 0.0 => Err(Apart {
+            dir: c.normal,
+            gap: c.distance,
+        }),
+        Warm::Found(c) => Ok(c),
+    }
 }
 
 /// The contact of two smooth bodies (spheres, ellipsoids, superquadrics): ellipsoids (spheres
@@ -335,25 +360,14 @@ fn solve<A: Convex, B: Convex>(
 ) -> Result<ContactGeometry, Apart> {
     let (g0, wa, wb) = contact_sq::gap(a, b, u0);
     if g0 > 0.0 {
-        return Err(Apart { dir: u0, gap: g0 });
+        return settle(Warm::Apart(g0), u0);
     }
     let c = if warm {
         contact_sq::newton_from(a, b, (u0, g0, wa, wb), scale, NEWTON_TOL)
     } else {
         contact_sq::pair_contact_scaled(a, b, scale)
     };
-    // A NaN distance goes on as a contact: its force is then non-finite and the monitor
-    // stops the run with the cause, instead of the pair silently passing through.
-    // The distance of an apart pair is its gap along the normal (the support functions
-    // there), so it is a budget like the warm test's.
-    if c.distance >= 0.0 {
-        Err(Apart {
-            dir: c.normal,
-            gap: c.distance,
-        })
-    } else {
-        Ok(c)
-    }
+    settle(Warm::Found(c), u0)
 }
 
 /// What the narrow phase found for a candidate pair.
@@ -369,8 +383,8 @@ pub struct PairResult {
 }
 
 /// A pair of ellipsoids (spheres included) whose warm start did not separate it: its Newton
-/// ascent is left to [`ellipsoid_lanes`], which takes many pairs at once. This is the pair's
-/// record in the [`LaneQueue`], which holds the ascent's input.
+/// ascent is left to [`crate::geometry::ellipsoid_lanes`], which takes many pairs at once.
+/// This is the pair's record in the [`LaneQueue`], which holds the ascent's input.
 #[derive(Debug, Clone, Copy)]
 pub struct Pending {
     i: u32,
@@ -391,30 +405,9 @@ impl Pending {
 }
 
 /// The contact of the candidate pair of spheres `i` < `j` (at least one exact), warm-started
-/// from the direction `warm` (from i's body towards j's; zero for none).
-#[allow(clippy::too_many_arguments)]
-pub fn pair(
-    i: usize,
-    j: usize,
-    sph: &Spheres,
-    b: &Bodies,
-    ex: &Exact,
-    pbox: &PeriodicBox,
-    props: PairProps,
-    warm: Vec3,
-) -> PairResult {
-    let mut queue = LaneQueue::default();
-    match prepare(i, j, sph, b, ex, pbox, props, warm, 0, &mut queue) {
-        Some(r) => r,
-        None => {
-            let w = ellipsoid_lanes::warm_newton(&queue.pair(0), NEWTON_TOL);
-            finish(&queue, 0, w, sph, b)
-        }
-    }
-}
-
-/// [`pair`] up to the Newton ascent of two ellipsoids: such a pair goes to `queue` (with
-/// `slot`, the caller's index for it) and gives `None`.
+/// from the direction `warm` (from i's body towards j's; zero for none), up to the Newton
+/// ascent of two ellipsoids: such a pair goes to `queue` (with `slot`, the caller's index for
+/// it) and gives `None`, and [`finish`] records it once the queue is solved.
 #[allow(clippy::too_many_arguments)]
 pub fn prepare(
     i: usize,
@@ -428,13 +421,6 @@ pub fn prepare(
     slot: usize,
     queue: &mut LaneQueue<Pending>,
 ) -> Option<PairResult> {
-    let apart = |a: Apart| {
-        Some(PairResult {
-            contact: None,
-            dir: a.dir,
-            gap: a.gap,
-        })
-    };
     let d = pbox.min_image(sph.pos[i] - sph.pos[j]);
     let ca = sph.pos[i];
     let cb = ca - d;
@@ -458,7 +444,7 @@ pub fn prepare(
             let hb = bb.orientation.rotate_inv(u).mul_elem(sb.semi_axes).norm();
             let gap = -u.dot(d) - ha - hb;
             if gap > 0.0 {
-                return apart(Apart { dir: u, gap });
+                return Some(Apart { dir: u, gap }.result());
             }
             let warm = WarmPair {
                 a: Placement {
@@ -506,12 +492,12 @@ pub fn prepare(
             sph,
             b,
         )),
-        Err(a) => apart(a),
+        Err(a) => Some(a.result()),
     }
 }
 
 /// The pair result of pair `e` of `queue` from its ascent's result `w` (what `solve` makes
-/// of it).
+/// of it for other kinds).
 #[inline]
 pub fn finish(
     queue: &LaneQueue<Pending>,
@@ -521,19 +507,9 @@ pub fn finish(
     b: &Bodies,
 ) -> PairResult {
     let p = &queue.tags()[e];
-    match w {
-        Warm::Apart(gap) => PairResult {
-            contact: None,
-            dir: queue.u0(e),
-            gap,
-        },
-        // A NaN distance goes on as a contact (see `solve`).
-        Warm::Found(c) if c.distance >= 0.0 => PairResult {
-            contact: None,
-            dir: c.normal,
-            gap: c.distance,
-        },
-        Warm::Found(c) => contact_record(
+    match settle(w, queue.u0(e)) {
+        Err(a) => a.result(),
+        Ok(c) => contact_record(
             p.i as usize,
             p.j as usize,
             queue.centres(e),
@@ -751,12 +727,13 @@ impl Travel {
         self.quat.clear();
     }
 
-    /// Adds the motion since the last update.
-    pub fn update(&mut self, sph: &Spheres, ex: &Exact) {
+    /// Adds the motion since the last update; `quat` holds the particles' orientations,
+    /// `exact` tells per sphere whether it stands for a surface of its own.
+    pub fn update(&mut self, sph: &Spheres, quat: &[Quat], exact: &[bool]) {
         let n = sph.len();
         let quat_of = |s: usize| -> Quat {
-            if ex.is_exact(sph, s) {
-                ex.quat[sph.owner[s] as usize]
+            if exact[s] {
+                quat[sph.owner[s] as usize]
             } else {
                 // A plain sphere is the same whatever its turn: only its centre counts.
                 Quat::IDENTITY

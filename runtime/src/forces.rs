@@ -253,6 +253,14 @@ struct XPairs<'a> {
 }
 
 impl<'a> XPairs<'a> {
+    /// The pair contacts of blocks `xgeom` with prefix counts `xstart` (see [`Forces`]).
+    fn of(xgeom: &'a [Vec<ContactGeom>], xstart: &'a [u32]) -> XPairs<'a> {
+        XPairs {
+            blocks: &xgeom[..xstart.len().saturating_sub(1)],
+            start: xstart,
+        }
+    }
+
     fn len(&self) -> usize {
         self.start.last().map_or(0, |&n| n as usize)
     }
@@ -287,6 +295,8 @@ pub struct Forces {
     xblocks: Vec<Vec<u32>>,
     /// Those candidates, in list order.
     xcand: Vec<u32>,
+    /// Per sphere, whether it stands for a surface of its own (this evaluation's).
+    exact_sphere: Vec<bool>,
     /// Per block of [`EXACT_BLOCK`] candidates, its contacts (reused buffers; the first
     /// `xstart.len() - 1` are this evaluation's), in list order.
     xgeom: Vec<Vec<ContactGeom>>,
@@ -335,10 +345,7 @@ impl Forces {
 
     /// The exact pair contacts of the last evaluation, in list order.
     fn xpairs(&self) -> XPairs<'_> {
-        XPairs {
-            blocks: &self.xgeom[..self.xstart.len().saturating_sub(1)],
-            start: &self.xstart,
-        }
+        XPairs::of(&self.xgeom, &self.xstart)
     }
 
     /// Evaluates the contact forces of `world` into `sums`, carrying the state of the
@@ -379,11 +386,7 @@ impl Forces {
                     self.items[pr.interaction as usize].push(g as u32);
                 }
             }
-            let xpairs = XPairs {
-                blocks: &self.xgeom[..self.xstart.len().saturating_sub(1)],
-                start: &self.xstart,
-            };
-            for (x, c) in xpairs.iter().enumerate() {
+            for (x, c) in XPairs::of(&self.xgeom, &self.xstart).iter().enumerate() {
                 self.items[c.interaction as usize].push((nsph + x) as u32);
             }
             for (w, wc) in self.walls.iter().enumerate() {
@@ -414,10 +417,7 @@ impl Forces {
         let first_bad = AtomicUsize::new(usize::MAX);
         // The jobs not yet taken, [front, back), packed as front | back << 32.
         let span = AtomicU64::new((jobs.len() as u64) << 32);
-        let xpairs = XPairs {
-            blocks: &self.xgeom[..self.xstart.len().saturating_sub(1)],
-            start: &self.xstart,
-        };
+        let xpairs = XPairs::of(&self.xgeom, &self.xstart);
         let Forces {
             touch,
             walls,
@@ -609,12 +609,14 @@ impl Forces {
         let periodic = pbox.periodic.iter().any(|&p| p);
         let all_interact = table.iter().all(Option::is_some);
         // Which spheres stand for a surface, looked up once per sphere rather than twice per
-        // pair.
-        let exact: Vec<bool> = (0..sph.len())
+        // pair (and kept for the exact narrow phase's travel bounds).
+        self.exact_sphere.clear();
+        (0..sph.len())
             .into_par_iter()
             .with_min_len(4096)
             .map(|s| ex.is_exact(sph, s))
-            .collect();
+            .collect_into_vec(&mut self.exact_sphere);
+        let exact = &self.exact_sphere;
         self.blocks
             .par_iter_mut()
             .zip(self.xblocks.par_iter_mut())
@@ -670,7 +672,7 @@ impl Forces {
         };
         let pairs = &world.nlist.pairs;
         let sph = world.spheres;
-        self.travel.update(sph, ex);
+        self.travel.update(sph, ex.quat, &self.exact_sphere);
         // Budgets of another epoch of the travels are void.
         let budgets_valid = self.budget_epoch == self.travel.epoch && !self.no_skip;
         let nc = self.xcand.len();
@@ -684,9 +686,8 @@ impl Forces {
         let travel = &self.travel;
         // Only the contacts are collected (in candidate order): most candidates are apart,
         // and a slot per candidate would copy a contact record's worth of bytes for each.
-        // Each block of candidates fills its own reused buffer, and the buffers are joined
-        // with one copy (a parallel collect copied every record three times: out of the
-        // closure, on growing and on joining).
+        // Each block of candidates fills its own reused buffer, which the chunks then read in
+        // place (`XPairs`).
         let nb = self.xcand.len().div_ceil(EXACT_BLOCK);
         self.xgeom.resize_with(nb, Vec::new);
         let (xcand, xkeys) = (&self.xcand, &mut self.xkeys);

@@ -16,7 +16,7 @@ use super::contact_sq::{self, ContactGeometry, WorldEllipsoid};
 use crate::lanes::{B, L, Q, V};
 use crate::math::{Quat, Vec3};
 
-/// Pairs per call of [`warm_newton_lanes`]: two AVX-512 vectors, so that two chains overlap.
+/// Pairs per [`LaneQueue`]: two AVX-512 vectors, so that two chains overlap.
 pub const PAIR_LANES: usize = 16;
 
 /// Passes of the Newton loop the lanes take (warm starts converge in two or three); a lane
@@ -229,16 +229,6 @@ impl<T> LaneQueue<T> {
             _ => lanes_body(self, tol, out),
         }
     }
-}
-
-/// [`warm_newton`] for up to [`PAIR_LANES`] pairs (the first ones of `pairs`), written into
-/// `out` (one per pair), through a [`LaneQueue`].
-pub fn warm_newton_lanes(pairs: &[WarmPair], tol: f64, out: &mut Vec<Warm>) {
-    let mut q = LaneQueue::default();
-    for p in pairs.iter().take(PAIR_LANES) {
-        q.push(p, ());
-    }
-    q.solve(tol, out);
 }
 
 /// [`lanes_body`] compiled for AVX-512F.
@@ -573,7 +563,11 @@ mod tests {
         let (mut apart, mut found) = (0, 0);
         let mut out = Vec::new();
         for group in pairs.chunks(PAIR_LANES) {
-            warm_newton_lanes(group, 1e-8, &mut out);
+            let mut queue = LaneQueue::default();
+            for p in group {
+                queue.push(p, ());
+            }
+            queue.solve(1e-8, &mut out);
             assert_eq!(out.len(), group.len());
             for (p, w) in group.iter().zip(&out) {
                 let scalar = warm_newton(p, 1e-8);
