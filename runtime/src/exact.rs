@@ -30,9 +30,10 @@
 //! A cylinder is met through its tangent plane at the particle's radial direction: exact for
 //! a body of revolution about that direction, otherwise wrong by about L²/(2R) for a body of
 //! size L in a drum of radius R (a 5 mm grain in a 0.1 m drum: 0.1 mm, below typical overlaps
-//! only when L ≪ R; `dem plan` says so). A mesh is met the same way: its surface patches that
-//! the bounding sphere touches (the spheres' one-contact-per-surface rule) each give the
-//! tangent plane at their closest point, exact on flat patches.
+//! only when L ≪ R; `dem plan` says so). A mesh meets an ellipsoid or superquadric exactly at
+//! its faces, edges and vertices ([`crate::geometry::mesh_convex`], one contact per touching
+//! surface, keyed by patch as for spheres); a polyhedron through the tangent plane at the
+//! closest point of each patch its bounding sphere touches, exact on flat patches.
 //!
 //! **The Hertz radius.** A Hertz-type law takes the reduced radius 1/(1/R_a + 1/R_b) of the
 //! Gaussian radii of curvature √(r₁ r₂) at the witness points (Podlozhnyuk, Pirker & Kloss
@@ -46,15 +47,15 @@
 use crate::contact::{Bodies, ContactGeom, PairProps};
 use crate::geometry::contact_sq::{self, ContactGeometry, Convex, Placed, WorldEllipsoid};
 use crate::geometry::ellipsoid_lanes::{LaneQueue, Placement, Warm, WarmPair};
-use crate::geometry::overlap_volume;
 use crate::geometry::polytope::{self, EdgePairs, PolyContact, Polytope};
 use crate::geometry::sq_poly::{sq_poly, PlacedPolytope, Radii, Search};
 use crate::geometry::superquadric::Superquadric;
+use crate::geometry::{mesh_convex, overlap_volume};
 use crate::grid::PeriodicBox;
 use crate::math::{Quat, Vec3};
 use crate::particles::Spheres;
 use crate::shapes::ShapeInfo;
-use crate::walls::{WallGeom, WallState};
+use crate::walls::{WallGeom, WallHit, WallState};
 use rayon::prelude::*;
 
 /// Bit set in the history key of a pair contact involving an exact body: such keys sort after
@@ -719,25 +720,137 @@ pub fn wall(
     plane_contact(w, 0, wall, point, normal, x, s, sph, b, ex, props)
 }
 
-/// The contact of the exact body of sphere `s` with the surface patch `hit` of mesh wall `w`,
-/// found for its bounding sphere (centred at `x`, the centre as the mesh query saw it): the
-/// body against the tangent plane at the patch's closest point. Exact on a flat patch; at a
-/// convex edge or vertex of the mesh the plane is the one a sphere would feel there, so the
-/// depth is approximate for other shapes, as for a cylinder (keyed by patch, like spheres').
+/// The contacts of the exact body of sphere `s` (centred at `x`, the centre as the mesh
+/// query saw it) with mesh wall `w`, whose bounding sphere touches the patches `hits`, into
+/// `out`: a smooth body (ellipsoid, superquadric) through [`mesh_convex`], exact at faces,
+/// edges and vertices, one contact per touching surface keyed by patch as for spheres; a
+/// polyhedron against the tangent plane at each touched patch's closest point (exact on a
+/// flat patch; at a convex edge or vertex the plane a sphere would feel there).
 #[allow(clippy::too_many_arguments)]
-pub fn mesh_hit(
+pub fn mesh_contacts(
     w: usize,
     wall: &WallState,
-    hit: &crate::walls::WallHit,
+    hits: &[WallHit],
     x: Vec3,
     s: usize,
     sph: &Spheres,
     b: &Bodies,
     ex: &Exact,
+    pbox: &PeriodicBox,
     props: PairProps,
-) -> Option<ContactGeom> {
-    let point = x - hit.normal * (sph.radius[s] - hit.overlap);
-    plane_contact(w, hit.sub, wall, point, hit.normal, x, s, sph, b, ex, props)
+    out: &mut Vec<(WallHit, ContactGeom)>,
+) {
+    out.clear();
+    if hits.is_empty() {
+        return;
+    }
+    let body = ex.body(sph, s, x);
+    let (
+        Surface::Smooth(sq),
+        WallGeom::Mesh {
+            mesh,
+            rotation,
+            origin,
+        },
+    ) = (body.surf, &wall.geom)
+    else {
+        for hit in hits {
+            let point = x - hit.normal * (sph.radius[s] - hit.overlap);
+            if let Some(g) =
+                plane_contact(w, hit.sub, wall, point, hit.normal, x, s, sph, b, ex, props)
+            {
+                out.push((*hit, g));
+            }
+        }
+        return;
+    };
+    // The body in the mesh frame, and its periodic images where its bounding sphere crosses
+    // a periodic face of the box: a mesh that spans a periodic axis continues there, so a
+    // long body reaching across the face meets the mesh's other end. Edges and vertices on a
+    // periodic face are the cut, not the surface's, and do not count.
+    let r = sph.radius[s];
+    let mut shifts = vec![Vec3::ZERO];
+    for ax in 0..3 {
+        if !pbox.periodic[ax] {
+            continue;
+        }
+        let (lo, hi, l) = (pbox.min.get(ax), pbox.max.get(ax), pbox.len.get(ax));
+        let mut step = Vec3::ZERO;
+        if x.get(ax) - r < lo {
+            step.set(ax, l);
+        } else if x.get(ax) + r > hi {
+            step.set(ax, -l);
+        } else {
+            continue;
+        }
+        let more: Vec<Vec3> = shifts.iter().map(|&o| o + step).collect();
+        shifts.extend(more);
+    }
+    let on_cut = |p: Vec3| {
+        (0..3).any(|ax| {
+            pbox.periodic[ax] && {
+                let tol = 1e-9 * pbox.len.get(ax);
+                (p.get(ax) - pbox.min.get(ax)).abs() < tol
+                    || (p.get(ax) - pbox.max.get(ax)).abs() < tol
+            }
+        })
+    };
+    let orientation = rotation.conj().compose(body.orientation);
+    let mut all = Vec::new();
+    for &o in &shifts {
+        let local = Placed {
+            shape: &sq,
+            position: rotation.rotate_inv(x + o - *origin),
+            orientation,
+        };
+        let from = all.len();
+        mesh_convex::feature_contacts(&mesh.0, &local, r, &mut all);
+        let mut k = from;
+        while k < all.len() {
+            let c = &mut all[k];
+            if c.feature != mesh_convex::MeshFeature::Face
+                && on_cut(rotation.rotate(c.surface_point) + *origin)
+            {
+                all.swap_remove(k);
+                continue;
+            }
+            // Back to the body's own place, in the mesh frame.
+            let back = rotation.rotate_inv(-o);
+            c.point += back;
+            c.witness += back;
+            c.surface_point += back;
+            k += 1;
+        }
+    }
+    let mut found = Vec::new();
+    mesh_convex::one_per_surface(&mut all, r, &mut found);
+    let local = Placed {
+        shape: &sq,
+        position: rotation.rotate_inv(x - *origin),
+        orientation,
+    };
+    for c in &found {
+        let normal = rotation.rotate(c.normal);
+        let point = rotation.rotate(c.point) + *origin;
+        let radius = local.gaussian_radius(c.witness).min(body.cap);
+        let g = wall_record(
+            (w, c.patch),
+            wall,
+            (s, x),
+            (-c.distance, point, normal, radius),
+            (0.0, 0.0),
+            body.size,
+            sph,
+            b,
+            props,
+        );
+        let hit = WallHit {
+            overlap: -c.distance,
+            normal,
+            sub: c.patch,
+        };
+        out.push((hit, g));
+    }
 }
 
 /// The exact body of sphere `s` centred at `x` against the plane through `point` with unit
@@ -779,12 +892,41 @@ fn plane_contact(
         _ => (c_point, 0.0, 0.0),
     };
 
+    Some(wall_record(
+        (w, sub),
+        wall,
+        (s, x),
+        (overlap, c_point, normal, radius),
+        (overlap_volume, contact_area),
+        body.size,
+        sph,
+        b,
+        props,
+    ))
+}
+
+/// The contact record of the exact body of sphere `s` (centred at `x`) with wall `w` as its
+/// contact `sub`: `overlap`, contact point, unit normal into the particle and Hertz radius
+/// (`geom`), overlap volume and contact area (`volume`), the body's `size` for the overlap
+/// ratio.
+#[allow(clippy::too_many_arguments)]
+fn wall_record(
+    (w, sub): (usize, u32),
+    wall: &WallState,
+    (s, x): (usize, Vec3),
+    (overlap, c_point, normal, radius): (f64, Vec3, Vec3, f64),
+    (overlap_volume, contact_area): (f64, f64),
+    size: f64,
+    sph: &Spheres,
+    b: &Bodies,
+    props: PairProps,
+) -> ContactGeom {
     let pi = sph.owner[s] as usize;
     let lever_a = c_point - (x - sph.offset[s]);
     let (vel, omega) = (b.vel, b.omega);
     let v_rel = vel[pi] + omega[pi].cross(lever_a) - wall.velocity_at(c_point);
     let vn = v_rel.dot(normal);
-    Some(ContactGeom {
+    ContactGeom {
         key: crate::contact::wall_key(w, s as u32, sub),
         a: s as u32,
         b: w as u32,
@@ -801,10 +943,10 @@ fn plane_contact(
         shear_eff: props.shear_eff,
         lever_a,
         lever_b: Vec3::ZERO,
-        ratio: overlap / body.size,
+        ratio: overlap / size,
         overlap_volume,
         contact_area,
-    })
+    }
 }
 
 /// A bound, per sphere, on how far any point of its body has moved since the run began: the

@@ -913,18 +913,18 @@ impl Forces {
                                     props,
                                 };
                                 match (is_exact(s), ex) {
-                                    // An exact body meets each mesh patch its bounding
-                                    // sphere touches through that patch's tangent plane.
+                                    // An exact body meets a mesh where its bounding
+                                    // sphere touches it (`exact::mesh_contacts`).
                                     (true, Some(e))
                                         if matches!(wall.geom, WallGeom::Mesh { .. }) =>
                                     {
-                                        hits.iter()
-                                            .filter_map(|hit| {
-                                                crate::exact::mesh_hit(
-                                                    w, wall, hit, x, s, sph, b, e, props,
-                                                )
-                                                .map(|g| (wc(*hit), Some(g)))
-                                            })
+                                        let mut found = Vec::new();
+                                        crate::exact::mesh_contacts(
+                                            w, wall, hits, x, s, sph, b, e, pbox, props, &mut found,
+                                        );
+                                        found
+                                            .into_iter()
+                                            .map(|(hit, g)| (wc(hit), Some(g)))
                                             .collect::<Vec<_>>()
                                     }
                                     (true, Some(e)) => match hits.first() {

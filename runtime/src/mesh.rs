@@ -510,7 +510,7 @@ impl TriMesh {
     }
 
     /// Triangles whose grid cells meet the box `c ± r` (sorted, without repeats).
-    fn candidates(&self, c: Vec3, r: f64, out: &mut Vec<u32>) {
+    pub(crate) fn candidates(&self, c: Vec3, r: f64, out: &mut Vec<u32>) {
         out.clear();
         let mut range = [(0usize, 0usize); 3];
         for (ax, rg) in range.iter_mut().enumerate() {

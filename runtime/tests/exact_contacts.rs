@@ -500,3 +500,208 @@ fn skipping_polyhedron_pairs_known_apart_changes_no_result() {
     assert!(skipped > 100_000, "the skip hardly acted: {skipped} pairs");
     assert!(with == without, "the skip changed the result");
 }
+
+/// A tilted spheroid whose end reaches over an edge of a turning mesh cube (an STL box
+/// spinning about a vertical axis off its centre, so that both the mesh frame's rotation and
+/// its origin move): the engine's contact is the exact one, with the overlap and normal of
+/// the body–polyhedron contact (`sq_poly` against the same cube in its current pose) to
+/// 1e-9 of the overlap and 1e-6 (the searches' tolerances), and a single contact. Printed:
+/// the overlap the tangent plane at the bounding sphere's closest point gives (the method used
+/// before): measured 2.23e-4 m against the exact 1.27e-5 m, 18 times too deep.
+#[test]
+fn a_spheroid_over_a_turning_mesh_cubes_edge_meets_the_edge() {
+    use dem_runtime::geometry::contact_sq::Placed;
+    use dem_runtime::geometry::polyhedron::ConvexPolyhedron;
+    use dem_runtime::geometry::polytope::Polytope;
+    use dem_runtime::geometry::sq_poly::{sq_poly, PlacedPolytope, Radii, Search};
+    use dem_runtime::geometry::superquadric::Superquadric;
+    use dem_runtime::walls::WallGeom;
+    let (a, b) = (2e-3, 1e-3);
+    let h = 3e-3;
+    let centre = Vec3::new(4e-3, 0.0, -0.01);
+    let corners: Vec<Vec3> = cube_vertices(h)
+        .iter()
+        .map(|v| Vec3::new(v[0], v[1], v[2]) + centre)
+        .collect();
+    let hull = ConvexPolyhedron::from_points(&corners).expect("hull");
+    let tris: Vec<[[f64; 3]; 3]> = (0..hull.triangles().len())
+        .map(|t| hull.triangle(t).map(|v| v.to_array()))
+        .collect();
+    let mut sc = scene_of(vec![ellipsoid(a, b, b)], 5e6, 0.02);
+    let mut wall = mesh_wall("spinning-cube", &tris);
+    wall.motion = Some(Motion::Rotate {
+        origin: [0.0; 3],
+        axis: [0.0, 0.0, 1.0],
+        omega: 50.0,
+    });
+    wall.moving_from_start = true;
+    sc.walls.push(wall);
+    let mut sim = Simulation::new(
+        &sc,
+        vec![hertz_mindlin(0.3, 0.5)],
+        1e-5,
+        std::path::Path::new("."),
+    )
+    .expect("simulation");
+    sim.set_particle_state(0, Vec3::new(0.0, 0.0, 0.015), Vec3::ZERO, Vec3::ZERO)
+        .expect("state");
+    // Turn the cube by about a radian first.
+    for _ in 0..2000 {
+        sim.step().expect("step");
+    }
+    let pose = |sim: &Simulation| match &sim.walls()[0].geom {
+        WallGeom::Mesh {
+            rotation, origin, ..
+        } => (*rotation, *origin),
+        _ => unreachable!(),
+    };
+    let cube = Polytope::from_hull(&hull, centre, Quat::IDENTITY).expect("polytope");
+    let sq = Superquadric::ellipsoid(Vec3::new(a, b, b)).expect("shape");
+    let radii = Radii { outer: a, inner: b };
+    let tilt = Quat::from_axis_angle(Vec3::new(1.0, -1.0, 0.0) / 2f64.sqrt(), 0.7);
+    // Distance of the spheroid from the cube in its pose (r, o): centre at `x`, orientation
+    // `q` (the polytope's vertices are about the cube's centre in the mesh frame).
+    let contact = |(r, o): (Quat, Vec3), x: Vec3, q: Quat| {
+        let body = Placed {
+            shape: &sq,
+            position: x,
+            orientation: q,
+        };
+        let placed = PlacedPolytope {
+            poly: &cube,
+            center: o + r.rotate(centre),
+            orientation: r,
+        };
+        sq_poly(&body, radii, &placed, None, Search::Distance).expect("distance")
+    };
+    // Over the edge x = y = h of the cube, from outside and above it, at 1 % of b.
+    let (r, o) = pose(&sim);
+    let edge = o + r.rotate(centre + Vec3::new(h, h, h * 0.2));
+    let dir = r.rotate(Vec3::new(1.0, 1.0, 0.6) / 1.6f64.sqrt());
+    let q = r.compose(tilt);
+    let (mut lo, mut hi) = (0.0, 2.0 * a);
+    for _ in 0..80 {
+        let mid = 0.5 * (lo + hi);
+        if contact((r, o), edge + dir * mid, q).distance < -0.01 * b {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let x = edge + dir * lo;
+    sim.set_particle_state(0, x, Vec3::ZERO, Vec3::ZERO)
+        .expect("state");
+    sim.set_particle_orientation(0, q).expect("orientation");
+    sim.step().expect("step");
+    let now = pose(&sim);
+    let exact = contact(now, sim.particles().pos[0], sim.particles().quat[0]);
+    let c = sim.contacts();
+    {
+        let (r, o) = now;
+        let x = sim.particles().pos[0];
+        let mesh = dem_runtime::mesh::TriMesh::new(
+            tris.iter()
+                .map(|t| t.map(|v| Vec3::new(v[0], v[1], v[2])))
+                .collect(),
+        )
+        .expect("mesh");
+        let mut hits = Vec::new();
+        let local = r.rotate_inv(x - o);
+        mesh.sphere_contacts(local, a, &mut Default::default(), &mut hits);
+        for hit in &hits {
+            let point = r.rotate(hit.point) + o;
+            let plane = dem_runtime::geometry::contact_sq::ellipsoid_plane_distance(
+                sq.semi_axes,
+                x,
+                sim.particles().quat[0],
+                point,
+                r.rotate(hit.normal),
+            );
+            eprintln!(
+                "tangent plane: overlap {:.4e} m; exact {:.4e} m",
+                -plane, -exact.distance
+            );
+        }
+    }
+    assert_eq!(c.len(), 1, "{c:?}");
+    assert!(exact.distance < 0.0);
+    assert!(
+        (c[0].overlap + exact.distance).abs() < 1e-9 * exact.distance.abs(),
+        "overlap {} against the polyhedron's {}",
+        c[0].overlap,
+        -exact.distance
+    );
+    assert!(
+        (c[0].normal + exact.normal).norm() < 1e-6,
+        "{:?} against {:?}",
+        c[0].normal,
+        exact.normal
+    );
+}
+
+/// A mesh floor that spans a periodic axis continues across the periodic face: a tilted
+/// spheroid whose lowest point lies beyond the face (its centre inside the box, near the
+/// face, on either side) rests on the floor's other end. One contact, the face's plane
+/// contact (closed form, to 1e-9 of the overlap), with the floor's normal; the floor's end
+/// edges on the periodic faces are the cut, not the surface's, and give none.
+#[test]
+fn a_periodic_mesh_floor_continues_across_the_face() {
+    use dem_runtime::geometry::contact_sq::{ellipsoid_plane_distance, Placed};
+    use dem_runtime::geometry::superquadric::Superquadric;
+    let (a, b) = (2e-3, 1e-3);
+    let (half, z0) = (0.02, -0.015);
+    let mut sc = scene_of(vec![ellipsoid(a, b, b)], 5e6, half);
+    sc.domain.periodic = [true, false, false];
+    sc.domain.walls = None;
+    sc.walls.push(mesh_wall(
+        "periodic-floor",
+        &[
+            [[-half, -0.01, z0], [half, -0.01, z0], [half, 0.01, z0]],
+            [[-half, -0.01, z0], [half, 0.01, z0], [-half, 0.01, z0]],
+        ],
+    ));
+    let sq = Superquadric::ellipsoid(Vec3::new(a, b, b)).expect("shape");
+    for side in [1.0, -1.0] {
+        let mut sim = Simulation::new(
+            &sc,
+            vec![hertz_mindlin(0.3, 0.5)],
+            1e-6,
+            std::path::Path::new("."),
+        )
+        .expect("simulation");
+        // Tilted about y so that the lowest point lies towards the face at x = side·half.
+        let q = Quat::from_axis_angle(Vec3::new(0.0, 1.0, 0.0), side * 0.35);
+        let probe = Placed {
+            shape: &sq,
+            position: Vec3::ZERO,
+            orientation: q,
+        };
+        let low = probe.support(Vec3::new(0.0, 0.0, -1.0));
+        let delta = 1e-5;
+        let x = Vec3::new(side * (half - 0.3e-3), 0.0, z0 - low.z - delta);
+        assert!(
+            side * (x.x + low.x) > half,
+            "the lowest point is beyond the face"
+        );
+        sim.set_particle_state(0, x, Vec3::ZERO, Vec3::ZERO)
+            .expect("state");
+        sim.set_particle_orientation(0, q).expect("orientation");
+        sim.step().expect("step");
+        let c = sim.contacts();
+        assert_eq!(c.len(), 1, "side {side}: {c:?}");
+        let p = sim.particles();
+        let expected = -ellipsoid_plane_distance(
+            sq.semi_axes,
+            p.pos[0],
+            p.quat[0],
+            Vec3::new(0.0, 0.0, z0),
+            Vec3::new(0.0, 0.0, 1.0),
+        );
+        assert!(
+            (c[0].overlap - expected).abs() < 1e-9 * expected,
+            "side {side}: overlap {} against {expected}",
+            c[0].overlap
+        );
+        assert!((c[0].normal - Vec3::new(0.0, 0.0, 1.0)).norm() < 1e-12);
+    }
+}

@@ -24,6 +24,7 @@
 pub mod contact_sq;
 pub mod descriptors;
 pub mod ellipsoid_lanes;
+pub mod mesh_convex;
 pub mod multisphere;
 pub mod numerics;
 pub mod overlap_volume;

@@ -252,7 +252,7 @@ struct Best {
 }
 
 /// A point body: the vertex sub-problem's second body (support the point, no curvature).
-struct Point(Vec3);
+pub(crate) struct Point(pub Vec3);
 
 impl Convex for Point {
     fn center(&self) -> Vec3 {
@@ -649,8 +649,50 @@ impl<A: Convex + ?Sized> Run<'_, A> {
         false
     }
 
-    /// f and f' on the arc at `th`, with A's support point and the arc's tangent.
+    /// [`ArcSearch::arc_eval`].
     fn arc_eval(&self, arc: &Arc, th: f64) -> (f64, f64, Vec3, Vec3, Vec3) {
+        self.arcs().arc_eval(arc, th)
+    }
+
+    /// [`ArcSearch::climb`], counting its evaluations.
+    fn climb(&mut self, arc: &Arc, start: f64, d: f64) -> Option<(f64, f64)> {
+        let mut s = self.arcs();
+        let r = s.climb(arc, start, d);
+        self.iterations += s.iterations;
+        r
+    }
+
+    /// [`ArcSearch::arc_max`], counting its evaluations.
+    fn arc_max(&mut self, arc: &Arc, lo: f64, hi: f64) -> (Vec3, bool, bool) {
+        let mut s = self.arcs();
+        let r = s.arc_max(arc, lo, hi);
+        self.iterations += s.iterations;
+        r
+    }
+
+    fn arcs(&self) -> ArcSearch<'_, A> {
+        ArcSearch {
+            a: self.a,
+            scale: self.scale,
+            iterations: 0,
+        }
+    }
+}
+
+/// The one-angle searches on an edge's arc of directions, for the smooth body `a`: shared by
+/// the polytope's edges here and the mesh edges of [`super::mesh_convex`].
+pub(crate) struct ArcSearch<'r, A: ?Sized> {
+    /// The smooth body.
+    pub a: &'r A,
+    /// Size scale of the tolerances, m.
+    pub scale: f64,
+    /// Evaluations made.
+    pub iterations: u32,
+}
+
+impl<A: Convex + ?Sized> ArcSearch<'_, A> {
+    /// f and f' on the arc at `th`, with A's support point and the arc's tangent.
+    pub(crate) fn arc_eval(&self, arc: &Arc, th: f64) -> (f64, f64, Vec3, Vec3, Vec3) {
         let u = arc.u(th);
         let t = arc.t(th);
         let s = self.a.support(u);
@@ -659,7 +701,7 @@ impl<A: Convex + ?Sized> Run<'_, A> {
     }
 
     /// −f'' = f + tᵀR_A t at a point of the arc.
-    fn arc_curvature(&self, f: f64, u: Vec3, s: Vec3, t: Vec3) -> f64 {
+    pub(crate) fn arc_curvature(&self, f: f64, u: Vec3, s: Vec3, t: Vec3) -> f64 {
         f + self
             .a
             .tangent_radius(u, s, t, u.cross(t), 1e-6 / self.scale)
@@ -717,7 +759,7 @@ impl<A: Convex + ?Sized> Run<'_, A> {
     /// a blocky superquadric changes fast near its flat faces, and a Newton step from a
     /// stiff spot only crawls); the bracket always holds a local maximum. Also whether f was
     /// concave at every point visited.
-    fn arc_max(&mut self, arc: &Arc, mut lo: f64, mut hi: f64) -> (Vec3, bool, bool) {
+    pub(crate) fn arc_max(&mut self, arc: &Arc, mut lo: f64, mut hi: f64) -> (Vec3, bool, bool) {
         let tol = TOL * self.scale;
         let mut th = 0.5 * (lo + hi);
         let mut concave = true;
@@ -755,21 +797,25 @@ impl<A: Convex + ?Sized> Run<'_, A> {
 
 /// The arc of directions of an edge: u(θ) = cos θ u0 + sin θ w for θ in [0, theta]; on it the
 /// polytope's support point along −u is the edge, through `p`.
-struct Arc {
-    p: Vec3,
-    u0: Vec3,
-    w: Vec3,
-    theta: f64,
+pub(crate) struct Arc {
+    /// A point of the edge.
+    pub p: Vec3,
+    /// The direction at θ = 0.
+    pub u0: Vec3,
+    /// The unit direction perpendicular to `u0` towards the other end.
+    pub w: Vec3,
+    /// The arc's angle.
+    pub theta: f64,
 }
 
 impl Arc {
-    fn u(&self, th: f64) -> Vec3 {
+    pub(crate) fn u(&self, th: f64) -> Vec3 {
         let (s, c) = th.sin_cos();
         self.u0 * c + self.w * s
     }
 
     /// du/dθ.
-    fn t(&self, th: f64) -> Vec3 {
+    pub(crate) fn t(&self, th: f64) -> Vec3 {
         let (s, c) = th.sin_cos();
         self.w * c - self.u0 * s
     }

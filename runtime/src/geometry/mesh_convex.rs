@@ -1,0 +1,418 @@
+//! Contact of a smooth convex body (ellipsoid or superquadric) with a triangle-mesh wall:
+//! signed distance, normal and contact point, exact at faces, edges and vertices, one contact
+//! per touching surface.
+//!
+//! **Method: the gap maximised feature by feature, each in its cone of the whole mesh.** As in
+//! [`super::sq_poly`], the signed distance of the body A and a convex piece of surface is the
+//! maximum over unit u (from A towards the surface) of gap(u) = min over the piece of u·x −
+//! h_A(u). A mesh need not be convex, so each feature is taken with the cone of directions in
+//! which it is the surface's support feature *locally*, given by the triangles around it:
+//!
+//! - a **face** (triangle, normal n on A's side): u = −n, gap = n·(s_A(−n) − x₀), A's deepest
+//!   point against the plane; it is the contact when that point projects into the triangle;
+//! - an **edge**: the arc of directions perpendicular to it with u·t_k ≥ 0 for the in-plane
+//!   direction t_k from the edge into each triangle that shares it (between the two faces'
+//!   normals at a convex bend, a half circle at a boundary edge, empty at a concave bend and a
+//!   single direction inside a flat patch, which is skipped). On the arc gap(θ) = u·(p −
+//!   s_A(u)) is maximised by the one-angle search of `sq_poly` (bracket from the ends, Newton
+//!   safeguarded by bisection); it is the contact when the maximum lies inside the arc and A's
+//!   witness projects onto the segment;
+//! - a **vertex**: gap(u) = u·v − h_A(u) by the Newton ascent of
+//!   [`super::contact_sq::newton_from`] with the point as second body; it is the contact when −u
+//!   is not ahead of v along any edge from it.
+//!
+//! These cones are the Voronoi regions of the sphere rule in [`crate::mesh`], with the
+//! centre-to-surface direction replaced by the contact normal (for a sphere the two
+//! coincide). Where the surface is locally convex, gap is concave about its maximum for
+//! overlaps shallower than A's radius of curvature there, so exactly one feature's
+//! sub-problem has its maximiser inside its own cone, and that is the contact: the signed
+//! distance of A from the convex surface. A concave bend is two surfaces, each met by its own
+//! face. Rule 3 of the sphere rule then keeps one contact per flat patch (faces first, then
+//! the deepest) and one per contact point, and the history key is the patch, as for spheres.
+//!
+//! A triangle whose plane A does not cross cannot be touched, nor can its edges and vertices:
+//! one support evaluation per nearby triangle rejects it.
+//!
+//! **Tested** (module tests): on closed convex meshes (a cube and an icosahedron as STL
+//! triangles, flat faces split in two) against the exact body–polyhedron contact of
+//! [`super::sq_poly`] for random ellipsoids and superquadrics touching faces, edges and
+//! vertices: one contact with its distance and normal; the rim of an open plate against a
+//! dense search over directions; a concave groove gives two contacts.
+//!
+//! **Limits.** Overlaps deeper than the body's local radius of curvature can leave gap not
+//! concave: a feature may then report its best local maximum, or none.
+
+use std::cell::RefCell;
+use std::f64::consts::FRAC_PI_2;
+
+use super::contact_sq::{newton_from, Convex};
+use super::sq_poly::{Arc, ArcSearch, Point, TOL};
+use crate::math::Vec3;
+use crate::mesh::{closest_point_on_triangle, TriMesh};
+
+/// Relative tolerance of the cone tests (as the sphere rule's).
+const CONE_EPS: f64 = 1e-9;
+
+/// The kind of mesh feature a contact is with (ordered: faces first).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum MeshFeature {
+    /// The interior of a triangle.
+    Face,
+    /// An edge (shared by one or more triangles).
+    Edge,
+    /// A vertex.
+    Vertex,
+}
+
+/// One contact of a body with a mesh, in the mesh frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeshContact {
+    /// Signed distance (negative: overlapping), m.
+    pub distance: f64,
+    /// Unit normal from the mesh into the body.
+    pub normal: Vec3,
+    /// Contact point: midway between the witness points, m.
+    pub point: Vec3,
+    /// The body's witness point (its support point against the normal), m.
+    pub witness: Vec3,
+    /// The mesh's witness point (on the face, edge or vertex), m.
+    pub surface_point: Vec3,
+    /// Flat patch of the contact (its history key): the lowest patch among the feature's
+    /// triangles.
+    pub patch: u32,
+    /// The feature.
+    pub feature: MeshFeature,
+}
+
+/// Per-thread buffers of one query.
+#[derive(Default)]
+struct Scratch {
+    tris: Vec<u32>,
+    /// Per nearby triangle: whether A crosses its plane.
+    crossed: Vec<bool>,
+    /// Faces whose plane A crosses with its deepest point above them: (triangle, normal on
+    /// A's side, that point's projection, the point, its signed distance).
+    faces: Vec<(u32, Vec3, Vec3, Vec3, f64)>,
+    edges: Vec<(u32, u32)>,
+    verts: Vec<u32>,
+    dirs: Vec<Vec3>,
+    patches: Vec<u32>,
+    found: Vec<MeshContact>,
+}
+
+thread_local! {
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+}
+
+/// The contacts of the smooth body `a` (mesh frame; `outer` the radius of a ball about its
+/// centre that holds it) with `mesh`, one per touching surface (see the module comment), in
+/// ascending patch order, into `out`. A non-finite body gives one contact with a NaN
+/// distance (the engine's monitor then stops the run with the cause).
+pub fn convex_mesh_contacts<A: Convex + ?Sized>(
+    mesh: &TriMesh,
+    a: &A,
+    outer: f64,
+    out: &mut Vec<MeshContact>,
+) {
+    let mut found = Vec::new();
+    feature_contacts(mesh, a, outer, &mut found);
+    one_per_surface(&mut found, outer, out);
+}
+
+/// Every feature contact of `a` with `mesh` (faces, edges and vertices whose sub-problem's
+/// maximum lies in their cone), appended to `found`, before [`one_per_surface`]: the engine
+/// gathers those of a body's periodic images first.
+pub fn feature_contacts<A: Convex + ?Sized>(
+    mesh: &TriMesh,
+    a: &A,
+    outer: f64,
+    found: &mut Vec<MeshContact>,
+) {
+    SCRATCH.with_borrow_mut(|sc| {
+        sc.found.clear();
+        search(mesh, a, outer, sc);
+        found.extend_from_slice(&sc.found);
+    });
+}
+
+/// Rule 3 of the sphere rule on the feature contacts `found` (sorted in place) of a body of
+/// bounding radius `outer`: one contact per flat patch (faces first, then the deepest) and
+/// one per contact point (to 1e-6 of `outer`), into `out` in ascending patch order.
+pub fn one_per_surface(found: &mut [MeshContact], outer: f64, out: &mut Vec<MeshContact>) {
+    out.clear();
+    found.sort_by(|x, y| {
+        (x.feature, x.patch)
+            .cmp(&(y.feature, y.patch))
+            .then(x.distance.total_cmp(&y.distance))
+    });
+    let merge = 1e-6 * outer;
+    for h in found.iter() {
+        if out
+            .iter()
+            .any(|o| o.patch == h.patch || (o.surface_point - h.surface_point).norm() < merge)
+        {
+            continue;
+        }
+        out.push(*h);
+    }
+    out.sort_by_key(|h| h.patch);
+}
+
+fn search<A: Convex + ?Sized>(mesh: &TriMesh, a: &A, outer: f64, sc: &mut Scratch) {
+    let c = a.center();
+    mesh.candidates(c, outer, &mut sc.tris);
+    sc.crossed.clear();
+    sc.faces.clear();
+    // Faces, and which planes A crosses.
+    for &t in &sc.tris {
+        let [p0, p1, p2] = mesh.corners(t as usize);
+        let n0 = mesh.normal(t as usize);
+        let n = if n0.dot(c - p0) >= 0.0 { n0 } else { -n0 };
+        let deep = a.support(-n);
+        let dist = n.dot(deep - p0);
+        if dist.is_nan() {
+            sc.found.push(MeshContact {
+                distance: f64::NAN,
+                normal: n,
+                point: deep,
+                witness: deep,
+                surface_point: deep,
+                patch: mesh.patch[t as usize],
+                feature: MeshFeature::Face,
+            });
+            return;
+        }
+        let crossed = dist < 0.0;
+        sc.crossed.push(crossed);
+        if !crossed {
+            continue;
+        }
+        let q = deep - n * dist;
+        if inside(q, [p0, p1, p2], outer) {
+            sc.faces.push((t, n, q, deep, dist));
+        }
+    }
+    // A face is the contact when A's deepest point projects into it and A truly meets the
+    // face there: the projection q lies inside A (then A ∩ plane ∋ q, a point of the face).
+    // *Why the second test:* a long body that reaches around a convex edge (its centre
+    // beside the patch, an end below its plane) crosses the plane beyond the patch; its
+    // deepest point may still project into the face, but A does not touch it there. For a
+    // shallow overlap q is always inside: A's inward normal at its deepest point is n, and the
+    // chord of A along it from there is longer than the overlap.
+    for &(t, n, q, deep, dist) in &sc.faces {
+        let meets = a.gauge(q).0 <= 1.0;
+        if meets {
+            let patch = mesh.patch[t as usize];
+            sc.found.push(MeshContact {
+                distance: dist,
+                normal: n,
+                point: (deep + q) * 0.5,
+                witness: deep,
+                surface_point: q,
+                patch,
+                feature: MeshFeature::Face,
+            });
+        }
+    }
+    // The edges and vertices of the crossed triangles, each once.
+    sc.edges.clear();
+    sc.verts.clear();
+    for (k, &t) in sc.tris.iter().enumerate() {
+        if sc.crossed[k] {
+            let tri = mesh.triangles[t as usize];
+            for e in 0..3 {
+                let (i, j) = (tri[e], tri[(e + 1) % 3]);
+                sc.edges.push((i.min(j), i.max(j)));
+            }
+            sc.verts.extend_from_slice(&tri);
+        }
+    }
+    sc.edges.sort_unstable();
+    sc.edges.dedup();
+    sc.verts.sort_unstable();
+    sc.verts.dedup();
+    for k in 0..sc.edges.len() {
+        let (i, j) = sc.edges[k];
+        if let Some(hit) = edge(mesh, a, outer, sc, i, j) {
+            sc.found.push(hit);
+        }
+    }
+    for k in 0..sc.verts.len() {
+        let v = sc.verts[k];
+        if let Some(hit) = vertex(mesh, a, outer, sc, v) {
+            sc.found.push(hit);
+        }
+    }
+}
+
+/// Whether the point `q` of a triangle's plane lies in it (to 1e-12 of `size`).
+fn inside(q: Vec3, [p0, p1, p2]: [Vec3; 3], size: f64) -> bool {
+    let (cp, _) = closest_point_on_triangle(q, p0, p1, p2);
+    (cp - q).norm() <= 1e-12 * size
+}
+
+/// The contact at edge (i, j), if its sub-problem's maximum lies in its cone.
+fn edge<A: Convex + ?Sized>(
+    mesh: &TriMesh,
+    a: &A,
+    outer: f64,
+    sc: &mut Scratch,
+    i: u32,
+    j: u32,
+) -> Option<MeshContact> {
+    let (pi, pj) = (mesh.vertices[i as usize], mesh.vertices[j as usize]);
+    let e = pj - pi;
+    let len2 = e.norm2();
+    let eh = e / len2.sqrt();
+    // In-plane directions from the edge into each triangle that shares it; every such
+    // triangle within reach of A is among the nearby ones, and A must cross each one's plane.
+    sc.dirs.clear();
+    sc.patches.clear();
+    for (k, &t) in sc.tris.iter().enumerate() {
+        let tri = mesh.triangles[t as usize];
+        if !(tri.contains(&i) && tri.contains(&j)) {
+            continue;
+        }
+        if !sc.crossed[k] {
+            return None;
+        }
+        let other = tri.iter().copied().find(|&v| v != i && v != j)?;
+        let d = mesh.vertices[other as usize] - pi;
+        let tk = d - eh * eh.dot(d);
+        sc.dirs.push(tk / tk.norm());
+        sc.patches.push(mesh.patch[t as usize]);
+    }
+    let patch = sc.patches.iter().copied().min()?;
+    // An edge inside a flat patch has only the face's direction.
+    sc.patches.sort_unstable();
+    if sc.patches.windows(2).any(|w| w[0] == w[1]) {
+        return None;
+    }
+    // The cone: half circles u·t_k ≥ 0, as angles about t_1 in the plane normal to the edge.
+    let (x, y) = (sc.dirs[0], eh.cross(sc.dirs[0]));
+    let (mut lo, mut hi) = (-FRAC_PI_2, FRAC_PI_2);
+    for tk in &sc.dirs {
+        let phi = tk.dot(y).atan2(tk.dot(x));
+        lo = lo.max(phi - FRAC_PI_2);
+        hi = hi.min(phi + FRAC_PI_2);
+    }
+    if (hi - lo).is_nan() || hi - lo <= 1e-9 {
+        return None;
+    }
+    let dir = |th: f64| x * th.cos() + y * th.sin();
+    let arc = Arc {
+        p: pi,
+        u0: dir(lo),
+        w: dir(lo + FRAC_PI_2),
+        theta: hi - lo,
+    };
+    let mut s = ArcSearch {
+        a,
+        scale: outer,
+        iterations: 0,
+    };
+    // The maximum of f on the arc, piece by piece (at most a quarter circle each, on which
+    // f is unimodal where it is concave): a piece holds an interior maximum when f rises
+    // into it and falls out of it. *Why pieces:* the arc of a boundary edge is a half circle
+    // (both sides of the plate), on which f has a maximum on each side.
+    let pieces = ((arc.theta / FRAC_PI_2).ceil() as usize).max(1);
+    let (f0, d0, ..) = s.arc_eval(&arc, 0.0);
+    let mut prev = (0.0, d0);
+    let mut f_end = f0;
+    let mut best: Option<(f64, Vec3, Vec3)> = None;
+    for k in 1..=pieces {
+        let th = arc.theta * k as f64 / pieces as f64;
+        let (f, d, ..) = s.arc_eval(&arc, th);
+        if prev.1 > 0.0 && d < 0.0 {
+            let (u, _, _) = s.arc_max(&arc, prev.0, th);
+            let w = a.support(u);
+            let g = u.dot(pi - w);
+            if best.is_none_or(|(bg, ..)| g > bg) {
+                best = Some((g, u, w));
+            }
+        }
+        prev = (th, d);
+        f_end = f;
+    }
+    // The arc's maximum at an end (a face's direction) belongs to that face.
+    let best = best.filter(|&(g, ..)| g >= f0.max(f_end));
+    let (g, u, w) = best?;
+    if g.is_nan() || g >= 0.0 {
+        return None;
+    }
+    // A's witness beyond an end of the segment: the vertex there is the contact.
+    let tau = e.dot(w - pi) / len2;
+    if !(-1e-12..=1.0 + 1e-12).contains(&tau) {
+        return None;
+    }
+    let on = w + u * g;
+    Some(MeshContact {
+        distance: g,
+        normal: -u,
+        point: (w + on) * 0.5,
+        witness: w,
+        surface_point: on,
+        patch,
+        feature: MeshFeature::Edge,
+    })
+}
+
+/// The contact at vertex `v`, if its sub-problem's maximum lies in its cone.
+fn vertex<A: Convex + ?Sized>(
+    mesh: &TriMesh,
+    a: &A,
+    outer: f64,
+    sc: &mut Scratch,
+    v: u32,
+) -> Option<MeshContact> {
+    let pv = mesh.vertices[v as usize];
+    // The edges from v (once per triangle side; repeats do not change the test).
+    sc.dirs.clear();
+    let mut patch = u32::MAX;
+    for (k, &t) in sc.tris.iter().enumerate() {
+        let tri = mesh.triangles[t as usize];
+        if !tri.contains(&v) {
+            continue;
+        }
+        if !sc.crossed[k] {
+            return None;
+        }
+        patch = patch.min(mesh.patch[t as usize]);
+        for &o in tri.iter().filter(|&&o| o != v) {
+            sc.dirs.push(mesh.vertices[o as usize] - pv);
+        }
+    }
+    if sc.dirs.is_empty() {
+        return None;
+    }
+    let in_cone = |u: Vec3| sc.dirs.iter().all(|d| -u.dot(*d) <= CONE_EPS * d.norm());
+    // From the line of centres, then from inside the cone (away from every edge).
+    let inward = sc.dirs.iter().fold(Vec3::ZERO, |s, d| s + *d / d.norm());
+    let point = Point(pv);
+    for start in [pv - a.center(), inward] {
+        let n = start.norm();
+        if !(n > 0.0 && n.is_finite()) {
+            continue;
+        }
+        let u0 = start / n;
+        let s0 = a.support(u0);
+        let g0 = u0.dot(pv - s0);
+        // A direction along which the point is outside A proves it outside.
+        if g0 > 0.0 {
+            return None;
+        }
+        let c = newton_from(a, &point, (u0, g0, s0, pv), outer, TOL);
+        if c.distance < 0.0 && in_cone(c.normal) {
+            return Some(MeshContact {
+                distance: c.distance,
+                normal: -c.normal,
+                point: (c.witness_a + pv) * 0.5,
+                witness: c.witness_a,
+                surface_point: pv,
+                patch,
+                feature: MeshFeature::Vertex,
+            });
+        }
+    }
+    None
+}

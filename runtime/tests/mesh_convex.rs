@@ -1,0 +1,365 @@
+//! The contact of a smooth body (ellipsoid, superquadric) with a triangle mesh
+//! (`geometry::mesh_convex`): against the exact body–polyhedron contact on closed convex
+//! meshes, against the sphere rule of `mesh.rs` for spheres on a bumpy terrain, against a
+//! dense search at the rim of an open plate, and in a concave groove.
+
+mod common;
+
+use common::{cube_vertices, icosahedron_vertices};
+use dem_runtime::geometry::contact_sq::Placed;
+use dem_runtime::geometry::mesh_convex::{convex_mesh_contacts, MeshContact, MeshFeature};
+use dem_runtime::geometry::minimise_on_sphere;
+use dem_runtime::geometry::polyhedron::ConvexPolyhedron;
+use dem_runtime::geometry::polytope::Polytope;
+use dem_runtime::geometry::sq_poly::{sq_poly, PlacedPolytope, Radii, Search};
+use dem_runtime::geometry::superquadric::Superquadric;
+use dem_runtime::math::{Quat, Vec3};
+use dem_runtime::mesh::{MeshScratch, TriMesh};
+use dem_runtime::rng::Rng;
+
+fn unit(rng: &mut Rng) -> Vec3 {
+    loop {
+        let p = Vec3::new(
+            rng.uniform(-1.0, 1.0),
+            rng.uniform(-1.0, 1.0),
+            rng.uniform(-1.0, 1.0),
+        );
+        let n = p.norm();
+        if n > 0.1 && n <= 1.0 {
+            return p / n;
+        }
+    }
+}
+
+fn quat(rng: &mut Rng) -> Quat {
+    Quat::from_axis_angle(unit(rng), rng.uniform(0.0, std::f64::consts::TAU))
+}
+
+fn points(v: &[[f64; 3]]) -> Vec<Vec3> {
+    v.iter().map(|p| Vec3::new(p[0], p[1], p[2])).collect()
+}
+
+fn contacts(mesh: &TriMesh, a: &Placed) -> Vec<MeshContact> {
+    let mut out = Vec::new();
+    convex_mesh_contacts(mesh, a, a.shape.bounding_radius(), &mut out);
+    out
+}
+
+/// Closed convex meshes (the hull triangles of a cube, each face split in two, and of an
+/// icosahedron) touched from outside by ellipsoids and superquadrics (aspect up to 5,
+/// blockiness up to 8) at random orientations, at overlaps from 0.2 % to 10 % of the body's
+/// smallest semi-axis: the surface is convex, so the mesh gives exactly one contact, with the
+/// signed distance and normal of the exact body–polyhedron contact (`sq_poly`, tested against
+/// a dense search in `sq_poly.rs`). Tolerance: 1e-10 of the size for the distance, 1e-6 for
+/// the normal (both searches stop at a tangent gradient of 1e-8 of the size, where the gap
+/// is within ~1e-16 of the size of its maximum and the direction within ~1e-8 rad;
+/// the normal's margin covers flat-sided superquadrics, whose curvature there is small).
+/// Every kind of feature must be met: faces, edges and vertices.
+#[test]
+fn a_convex_mesh_gives_the_polyhedron_contact() {
+    let mut rng = Rng::new(5);
+    let smooth = [
+        Superquadric::ellipsoid(Vec3::new(0.3, 0.3, 0.3)).unwrap(),
+        Superquadric::ellipsoid(Vec3::new(0.6, 0.3, 0.3)).unwrap(),
+        Superquadric::ellipsoid(Vec3::new(0.75, 0.45, 0.15)).unwrap(),
+        Superquadric::new(Vec3::new(0.5, 0.3, 0.2), [4.0, 4.0]).unwrap(),
+        Superquadric::new(Vec3::new(0.75, 0.15, 0.15), [8.0, 8.0]).unwrap(),
+        Superquadric::new(Vec3::new(0.3, 0.3, 0.15), [3.0, 8.0]).unwrap(),
+    ];
+    let shapes = [
+        points(&cube_vertices(0.6)),
+        points(&icosahedron_vertices(0.9)),
+    ];
+    let mut seen = [0usize; 3];
+    for (si, pts) in shapes.iter().enumerate() {
+        let hull = ConvexPolyhedron::from_points(pts).unwrap();
+        let tris: Vec<[Vec3; 3]> = (0..hull.triangles().len())
+            .map(|t| hull.triangle(t))
+            .collect();
+        let mesh = TriMesh::new(tris).unwrap();
+        let poly = Polytope::from_hull(&hull, Vec3::ZERO, Quat::IDENTITY).unwrap();
+        let placed = PlacedPolytope {
+            poly: &poly,
+            center: Vec3::ZERO,
+            orientation: Quat::IDENTITY,
+        };
+        for k in 0..300 {
+            let sq = &smooth[k % smooth.len()];
+            let q = quat(&mut rng);
+            let dir = unit(&mut rng);
+            let inner = sq.semi_axes.min_elem();
+            let radii = Radii {
+                outer: sq.bounding_radius(),
+                inner,
+            };
+            let target = -inner * rng.uniform(0.002, 0.1);
+            let body = |t: f64| Placed {
+                shape: sq,
+                position: dir * t,
+                orientation: q,
+            };
+            let dist = |t: f64| {
+                sq_poly(&body(t), radii, &placed, None, Search::Distance)
+                    .unwrap()
+                    .distance
+            };
+            // The centre distance of the target overlap, by bisection (distance grows with t).
+            let (mut lo, mut hi) = (0.0, 2.0 + radii.outer);
+            for _ in 0..80 {
+                let mid = 0.5 * (lo + hi);
+                if dist(mid) < target {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            let a = body(0.5 * (lo + hi));
+            let exact = sq_poly(&a, radii, &placed, None, Search::Distance).unwrap();
+            let found = contacts(&mesh, &a);
+            let size = radii.outer;
+            assert_eq!(
+                found.len(),
+                1,
+                "shape {si}, pair {k}: {found:?} against {exact:?}"
+            );
+            let c = found[0];
+            assert!(
+                (c.distance - exact.distance).abs() <= 1e-10 * size,
+                "shape {si}, pair {k}: {c:?} against {exact:?}"
+            );
+            // sq_poly's normal points from the body to the polyhedron; the mesh's into the body.
+            assert!(
+                (c.normal + exact.normal).norm() <= 1e-6,
+                "shape {si}, pair {k}: {c:?} against {exact:?}"
+            );
+            // The witness is the body's support point against the normal.
+            assert!((a.support(-c.normal) - c.witness).norm() <= 1e-9 * size);
+            seen[c.feature as usize] += 1;
+        }
+    }
+    assert!(
+        seen.iter().all(|&n| n >= 20),
+        "faces, edges, vertices: {seen:?}"
+    );
+}
+
+/// A sphere is the case where the contact normal is the centre-to-surface direction, so the
+/// cones of `mesh_convex` are the Voronoi regions of the sphere rule (`TriMesh::
+/// sphere_contacts`): on a bumpy terrain of random heights (convex and concave edges and
+/// vertices, flat patches where neighbours are level) the two give the same contacts: the same
+/// patches, overlaps to 1e-12 of the radius and normals to 1e-6 (the vertex and edge normals
+/// come from a Newton ascent stopped at a gradient of 1e-8 of the size).
+#[test]
+fn spheres_see_the_sphere_rule() {
+    let mut rng = Rng::new(8);
+    let n = 6;
+    let h = 0.2;
+    let heights: Vec<Vec<f64>> = (0..=n)
+        .map(|_| {
+            (0..=n)
+                .map(|_| {
+                    // Level runs make flat patches of several triangles.
+                    if rng.uniform(0.0, 1.0) < 0.3 {
+                        0.0
+                    } else {
+                        rng.uniform(-1.0, 1.0)
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let p = |i: usize, j: usize| Vec3::new(i as f64 * h, j as f64 * h, heights[i][j] * h);
+    let mut tris = Vec::new();
+    for i in 0..n {
+        for j in 0..n {
+            tris.push([p(i, j), p(i + 1, j), p(i + 1, j + 1)]);
+            tris.push([p(i, j), p(i + 1, j + 1), p(i, j + 1)]);
+        }
+    }
+    let mesh = TriMesh::new(tris).unwrap();
+    let mut scratch = MeshScratch::default();
+    let (mut compared, mut kinds) = (0, [0usize; 3]);
+    for k in 0..12000 {
+        let r = rng.uniform(0.05, 0.15);
+        let sq = Superquadric::ellipsoid(Vec3::new(r, r, r)).unwrap();
+        // Aimed at a vertex, an edge or a face of the middle of the terrain, from above.
+        let (i, j) = (
+            1 + (rng.next_u64() % 4) as usize,
+            1 + (rng.next_u64() % 4) as usize,
+        );
+        let (s1, s2) = (rng.uniform(0.0, 1.0), rng.uniform(0.0, 1.0));
+        let target = match k % 3 {
+            0 => p(i, j),
+            1 => p(i, j) + (p(i + 1, j + 1) - p(i, j)) * s1,
+            _ => {
+                p(i, j)
+                    + (p(i + 1, j) - p(i, j)) * s1.max(s2)
+                    + (p(i + 1, j + 1) - p(i + 1, j)) * s1.min(s2)
+            }
+        };
+        let dir = loop {
+            let d = unit(&mut rng);
+            if d.z > 0.2 {
+                break d;
+            }
+        };
+        let c = target + dir * r * (1.0 - rng.uniform(0.001, 0.1));
+        let mut spheres = Vec::new();
+        mesh.sphere_contacts(c, r, &mut scratch, &mut spheres);
+        // Only shallow contacts: the sphere rule is a rule of closest points, the mesh_convex
+        // one of overlaps; they agree while the overlap is below the local feature size.
+        if spheres.is_empty() || spheres.iter().any(|s| s.overlap > 0.1 * r) {
+            continue;
+        }
+        let a = Placed {
+            shape: &sq,
+            position: c,
+            orientation: quat(&mut rng),
+        };
+        let found = contacts(&mesh, &a);
+        assert_eq!(
+            found.iter().map(|f| f.patch).collect::<Vec<_>>(),
+            spheres.iter().map(|s| s.patch).collect::<Vec<_>>(),
+            "{found:?} against {spheres:?}"
+        );
+        for (f, s) in found.iter().zip(&spheres) {
+            assert!(
+                (f.distance + s.overlap).abs() <= 1e-12 * r,
+                "{f:?} against {s:?}"
+            );
+            assert!((f.normal - s.normal).norm() <= 1e-6, "{f:?} against {s:?}");
+            kinds[f.feature as usize] += 1;
+        }
+        compared += 1;
+    }
+    assert!(compared > 600, "{compared} placements compared: {kinds:?}");
+    assert!(
+        kinds[0] >= 100 && kinds[1] >= 100 && kinds[2] >= 50,
+        "faces, edges, vertices: {kinds:?}"
+    );
+}
+
+/// At the rim of an open square plate (two triangles, no other surface) the plate is a convex
+/// set, so the signed distance is the maximum over all directions of gap(u) = min over the
+/// plate of u·x − h_A(u). Spheroids and a blocky superquadric leaning over the rim at random
+/// orientations: the mesh gives one contact, never below the best of a dense search of gap
+/// (40 000 Fibonacci directions refined by a pattern search; every value it sees is an exact
+/// gap, so at most the signed distance) and above it by at most 1e-9 of the size (the
+/// search's own resolution after refinement).
+#[test]
+fn the_rim_of_an_open_plate() {
+    let mut rng = Rng::new(21);
+    let corners = [
+        Vec3::new(0.0, 0.0, 0.0),
+        Vec3::new(1.0, 0.0, 0.0),
+        Vec3::new(1.0, 1.0, 0.0),
+        Vec3::new(0.0, 1.0, 0.0),
+    ];
+    let mesh = TriMesh::new(vec![
+        [corners[0], corners[1], corners[2]],
+        [corners[0], corners[2], corners[3]],
+    ])
+    .unwrap();
+    let smooth = [
+        Superquadric::ellipsoid(Vec3::new(0.2, 0.1, 0.1)).unwrap(),
+        Superquadric::ellipsoid(Vec3::new(0.25, 0.1, 0.05)).unwrap(),
+        Superquadric::new(Vec3::new(0.2, 0.1, 0.08), [4.0, 4.0]).unwrap(),
+    ];
+    let mut kinds = [0usize; 3];
+    let mut tested = 0;
+    for k in 0..800 {
+        let sq = &smooth[k % smooth.len()];
+        // Centres beyond the edge x = 1 or the corner (1, 1), above or beside the plate.
+        let c = Vec3::new(
+            rng.uniform(0.95, 1.12),
+            if k % 4 == 0 {
+                rng.uniform(0.95, 1.12)
+            } else {
+                rng.uniform(0.3, 0.7)
+            },
+            rng.uniform(-0.05, 0.12),
+        );
+        let a = Placed {
+            shape: sq,
+            position: c,
+            orientation: quat(&mut rng),
+        };
+        let gap = |u: Vec3| {
+            let lo = corners
+                .iter()
+                .map(|v| u.dot(*v))
+                .fold(f64::INFINITY, f64::min);
+            lo - u.dot(a.support(u))
+        };
+        let best = -minimise_on_sphere(&|u| -gap(u), 40_000);
+        let found = contacts(&mesh, &a);
+        let size = sq.bounding_radius();
+        if best >= 0.0 {
+            assert!(found.is_empty(), "apart by {best}: {found:?}");
+            continue;
+        }
+        if best < -0.2 * sq.semi_axes.min_elem() {
+            continue;
+        }
+        assert_eq!(found.len(), 1, "signed distance {best}: {found:?}");
+        let f = found[0];
+        assert!(
+            f.distance >= best - 1e-12 * size && f.distance <= best + 1e-9 * size,
+            "{f:?} against the search's {best}"
+        );
+        kinds[f.feature as usize] += 1;
+        tested += 1;
+    }
+    assert!(tested >= 60, "{tested} overlapping placements");
+    assert!(
+        kinds[1] >= 10 && kinds[2] >= 3,
+        "faces, edges, vertices: {kinds:?}"
+    );
+}
+
+/// A spheroid lying along a 90° V-groove (two planes at ±45°), turned about the groove's
+/// axis: the groove is concave, so it touches both sides, each contact its face's plane
+/// contact (the support point against the face normal, closed form for an ellipsoid:
+/// n·(c − x₀) − √(nᵀ R A² Rᵀ n)), to 1e-12 of the size.
+#[test]
+fn a_concave_groove_gives_two_face_contacts() {
+    let l = 2.0;
+    let a0 = Vec3::new(-l, 0.0, 0.0);
+    let a1 = Vec3::new(l, 0.0, 0.0);
+    let left = [Vec3::new(-l, -1.0, 1.0), Vec3::new(l, -1.0, 1.0)];
+    let right = [Vec3::new(-l, 1.0, 1.0), Vec3::new(l, 1.0, 1.0)];
+    let mesh = TriMesh::new(vec![
+        [a0, a1, left[1]],
+        [a0, left[1], left[0]],
+        [a0, right[1], a1],
+        [a0, right[0], right[1]],
+    ])
+    .unwrap();
+    let sq = Superquadric::ellipsoid(Vec3::new(0.6, 0.2, 0.3)).unwrap();
+    for turn in [0.0, 0.4, 1.1] {
+        let q = Quat::from_axis_angle(Vec3::new(1.0, 0.0, 0.0), turn);
+        let a = Placed {
+            shape: &sq,
+            position: Vec3::new(0.1, 0.0, 0.25),
+            orientation: q,
+        };
+        let found = contacts(&mesh, &a);
+        assert_eq!(found.len(), 2, "{found:?}");
+        for f in &found {
+            assert_eq!(f.feature, MeshFeature::Face);
+            let n = f.normal;
+            let expected = dem_runtime::geometry::contact_sq::ellipsoid_plane_distance(
+                sq.semi_axes,
+                a.position,
+                q,
+                Vec3::ZERO,
+                n,
+            );
+            assert!((f.distance - expected).abs() <= 1e-12, "{f:?}: {expected}");
+            assert!(
+                (n.x).abs() < 1e-15 && (n.y.abs() - n.z).abs() < 1e-12,
+                "{n:?}"
+            );
+        }
+    }
+}
