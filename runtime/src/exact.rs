@@ -722,10 +722,10 @@ pub fn wall(
 
 /// The contacts of the exact body of sphere `s` (centred at `x`, the centre as the mesh
 /// query saw it) with mesh wall `w`, whose bounding sphere touches the patches `hits`, into
-/// `out`: a smooth body (ellipsoid, superquadric) through [`mesh_convex`], exact at faces,
-/// edges and vertices, one contact per touching surface keyed by patch as for spheres; a
-/// polyhedron against the tangent plane at each touched patch's closest point (exact on a
-/// flat patch; at a convex edge or vertex the plane a sphere would feel there).
+/// `out`: an ellipsoid or superquadric through [`mesh_convex`], exact at faces, edges and
+/// vertices, one contact per touching surface keyed by patch as for spheres; a polyhedron
+/// against the tangent plane at each touched patch's closest point (exact on a flat patch;
+/// at a convex edge or vertex the plane a sphere would feel there).
 #[allow(clippy::too_many_arguments)]
 pub fn mesh_contacts(
     w: usize,
@@ -745,15 +745,19 @@ pub fn mesh_contacts(
         return;
     }
     let body = ex.body(sph, s, x);
-    let (
-        Surface::Smooth(sq),
-        WallGeom::Mesh {
-            mesh,
-            rotation,
-            origin,
-        },
-    ) = (body.surf, &wall.geom)
+    let WallGeom::Mesh {
+        mesh,
+        rotation,
+        origin,
+    } = &wall.geom
     else {
+        return;
+    };
+    let Surface::Smooth(sq) = body.surf else {
+        // A polyhedron: each touched patch's tangent plane at its closest point (exact on a
+        // flat patch). *Why not the feature search:* a polyhedron's support along a face
+        // direction is a set (a face or an edge of it, as when a block rests flat), and the
+        // face and edge tests of `mesh_convex` assume one support point.
         for hit in hits {
             let point = x - hit.normal * (sph.radius[s] - hit.overlap);
             if let Some(g) =
@@ -798,13 +802,14 @@ pub fn mesh_contacts(
     let orientation = rotation.conj().compose(body.orientation);
     let mut all = Vec::new();
     for &o in &shifts {
+        let centre = rotation.rotate_inv(x + o - *origin);
+        let from = all.len();
         let local = Placed {
             shape: &sq,
-            position: rotation.rotate_inv(x + o - *origin),
+            position: centre,
             orientation,
         };
-        let from = all.len();
-        mesh_convex::feature_contacts(&mesh.0, &local, r, &mut all);
+        mesh_convex::feature_contacts(&mesh.0, &mesh_convex::Smooth(&local), r, &mut all);
         let mut k = from;
         while k < all.len() {
             let c = &mut all[k];
@@ -824,15 +829,16 @@ pub fn mesh_contacts(
     }
     let mut found = Vec::new();
     mesh_convex::one_per_surface(&mut all, r, &mut found);
-    let local = Placed {
-        shape: &sq,
-        position: rotation.rotate_inv(x - *origin),
-        orientation,
-    };
     for c in &found {
         let normal = rotation.rotate(c.normal);
         let point = rotation.rotate(c.point) + *origin;
-        let radius = local.gaussian_radius(c.witness).min(body.cap);
+        let radius = Placed {
+            shape: &sq,
+            position: rotation.rotate_inv(x - *origin),
+            orientation,
+        }
+        .gaussian_radius(c.witness)
+        .min(body.cap);
         let g = wall_record(
             (w, c.patch),
             wall,

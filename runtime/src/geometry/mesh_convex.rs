@@ -91,8 +91,8 @@ struct Scratch {
     /// Per nearby triangle: whether A crosses its plane.
     crossed: Vec<bool>,
     /// Faces whose plane A crosses with its deepest point above them: (triangle, normal on
-    /// A's side, that point's projection, the point, its signed distance).
-    faces: Vec<(u32, Vec3, Vec3, Vec3, f64)>,
+    /// A's side, the body against the plane).
+    faces: Vec<(u32, Vec3, PlaneHit)>,
     edges: Vec<(u32, u32)>,
     verts: Vec<u32>,
     dirs: Vec<Vec3>,
@@ -115,16 +115,16 @@ pub fn convex_mesh_contacts<A: Convex + ?Sized>(
     out: &mut Vec<MeshContact>,
 ) {
     let mut found = Vec::new();
-    feature_contacts(mesh, a, outer, &mut found);
+    feature_contacts(mesh, &Smooth(a), outer, &mut found);
     one_per_surface(&mut found, outer, out);
 }
 
 /// Every feature contact of `a` with `mesh` (faces, edges and vertices whose sub-problem's
 /// maximum lies in their cone), appended to `found`, before [`one_per_surface`]: the engine
 /// gathers those of a body's periodic images first.
-pub fn feature_contacts<A: Convex + ?Sized>(
+pub fn feature_contacts<B: MeshBody + ?Sized>(
     mesh: &TriMesh,
-    a: &A,
+    a: &B,
     outer: f64,
     found: &mut Vec<MeshContact>,
 ) {
@@ -158,7 +158,7 @@ pub fn one_per_surface(found: &mut [MeshContact], outer: f64, out: &mut Vec<Mesh
     out.sort_by_key(|h| h.patch);
 }
 
-fn search<A: Convex + ?Sized>(mesh: &TriMesh, a: &A, outer: f64, sc: &mut Scratch) {
+fn search<B: MeshBody + ?Sized>(mesh: &TriMesh, a: &B, outer: f64, sc: &mut Scratch) {
     let c = a.center();
     mesh.candidates(c, outer, &mut sc.tris);
     sc.crossed.clear();
@@ -168,15 +168,15 @@ fn search<A: Convex + ?Sized>(mesh: &TriMesh, a: &A, outer: f64, sc: &mut Scratc
         let [p0, p1, p2] = mesh.corners(t as usize);
         let n0 = mesh.normal(t as usize);
         let n = if n0.dot(c - p0) >= 0.0 { n0 } else { -n0 };
-        let deep = a.support(-n);
-        let dist = n.dot(deep - p0);
+        let hit = a.plane(n, p0);
+        let dist = hit.distance;
         if dist.is_nan() {
             sc.found.push(MeshContact {
                 distance: f64::NAN,
                 normal: n,
-                point: deep,
-                witness: deep,
-                surface_point: deep,
+                point: hit.point,
+                witness: hit.witness,
+                surface_point: hit.foot,
                 patch: mesh.patch[t as usize],
                 feature: MeshFeature::Face,
             });
@@ -184,12 +184,8 @@ fn search<A: Convex + ?Sized>(mesh: &TriMesh, a: &A, outer: f64, sc: &mut Scratc
         }
         let crossed = dist < 0.0;
         sc.crossed.push(crossed);
-        if !crossed {
-            continue;
-        }
-        let q = deep - n * dist;
-        if inside(q, [p0, p1, p2], outer) {
-            sc.faces.push((t, n, q, deep, dist));
+        if crossed && inside(hit.foot, [p0, p1, p2], outer) {
+            sc.faces.push((t, n, hit));
         }
     }
     // A face is the contact when A's deepest point projects into it and A truly meets the
@@ -199,17 +195,21 @@ fn search<A: Convex + ?Sized>(mesh: &TriMesh, a: &A, outer: f64, sc: &mut Scratc
     // deepest point may still project into the face, but A does not touch it there. For a
     // shallow overlap q is always inside: A's inward normal at its deepest point is n, and the
     // chord of A along it from there is longer than the overlap.
-    for &(t, n, q, deep, dist) in &sc.faces {
-        let meets = a.gauge(q).0 <= 1.0;
+    for &(t, n, hit) in &sc.faces {
+        let patch = mesh.patch[t as usize];
+        let meets = a.on_plane(n, hit).is_some_and(|x| {
+            sc.tris.iter().any(|&o| {
+                mesh.patch[o as usize] == patch && inside(x, mesh.corners(o as usize), outer)
+            })
+        });
         if meets {
-            let patch = mesh.patch[t as usize];
             sc.found.push(MeshContact {
-                distance: dist,
+                distance: hit.distance,
                 normal: n,
-                point: (deep + q) * 0.5,
-                witness: deep,
-                surface_point: q,
-                patch,
+                point: hit.point,
+                witness: hit.witness,
+                surface_point: hit.foot,
+                patch: mesh.patch[t as usize],
                 feature: MeshFeature::Face,
             });
         }
@@ -245,6 +245,140 @@ fn search<A: Convex + ?Sized>(mesh: &TriMesh, a: &A, outer: f64, sc: &mut Scratc
     }
 }
 
+/// A body against a plane: its signed distance (negative: overlapping), its witness (the
+/// deepest point), the contact point, and the foot of the contact on the plane (what must lie
+/// in the face and in the body).
+#[derive(Debug, Clone, Copy)]
+pub struct PlaneHit {
+    /// Signed distance, m.
+    pub distance: f64,
+    /// The body's deepest point, m.
+    pub witness: Vec3,
+    /// Contact point, m.
+    pub point: Vec3,
+    /// The contact's foot on the plane, m.
+    pub foot: Vec3,
+}
+
+/// What the mesh search needs of a convex body (mesh frame): the three sub-problems (for
+/// smooth bodies, [`Smooth`]; a polyhedron would need its own, see architecture.md).
+pub trait MeshBody {
+    /// A point inside, m.
+    fn center(&self) -> Vec3;
+    /// The body against the plane through `p0` with unit normal `n` (towards its centre).
+    fn plane(&self, n: Vec3, p0: Vec3) -> PlaneHit;
+    /// A point of the body's section by the plane of `hit` (unit normal `n`) near the
+    /// contact, if there is one: it must lie on the face's patch for the face to count.
+    fn on_plane(&self, n: Vec3, hit: PlaneHit) -> Option<Vec3>;
+    /// The largest gap u·(p − s(u)) over the arc's directions at a point inside it (p the arc's
+    /// point, on the edge), if it is larger than at both ends: (gap, u, the body's witness,
+    /// the witness on the edge's line).
+    fn edge_max(&self, arc: &Arc, scale: f64) -> Option<(f64, Vec3, Vec3, Vec3)>;
+    /// The largest gap u·p − h(u) of the point `p` over all directions, if negative with u in
+    /// the vertex's cone (`in_cone`; `inward` a direction inside it): (gap, u, the body's
+    /// witness).
+    fn vertex_max(
+        &self,
+        p: Vec3,
+        inward: Vec3,
+        in_cone: &dyn Fn(Vec3) -> bool,
+        scale: f64,
+    ) -> Option<(f64, Vec3, Vec3)>;
+}
+
+/// A smooth body (ellipsoid, superquadric) by its support map and curvature.
+pub struct Smooth<'a, A: ?Sized>(pub &'a A);
+
+impl<A: Convex + ?Sized> MeshBody for Smooth<'_, A> {
+    fn center(&self) -> Vec3 {
+        self.0.center()
+    }
+
+    fn plane(&self, n: Vec3, p0: Vec3) -> PlaneHit {
+        let deep = self.0.support(-n);
+        let distance = n.dot(deep - p0);
+        let foot = deep - n * distance;
+        PlaneHit {
+            distance,
+            witness: deep,
+            point: (deep + foot) * 0.5,
+            foot,
+        }
+    }
+
+    /// The foot of the deepest point, when it lies in the body (always for an overlap
+    /// shallower than the body's chord along its normal there).
+    fn on_plane(&self, _n: Vec3, hit: PlaneHit) -> Option<Vec3> {
+        (self.0.gauge(hit.foot).0 <= 1.0).then_some(hit.foot)
+    }
+
+    fn edge_max(&self, arc: &Arc, scale: f64) -> Option<(f64, Vec3, Vec3, Vec3)> {
+        let a = self.0;
+        let mut s = ArcSearch {
+            a,
+            scale,
+            iterations: 0,
+        };
+        // The maximum of f on the arc, piece by piece (at most a quarter circle each, on which
+        // f is unimodal where it is concave): a piece holds an interior maximum when f rises
+        // into it and falls out of it. *Why pieces:* the arc of a boundary edge is a half
+        // circle (both sides of the plate), on which f has a maximum on each side.
+        let pieces = ((arc.theta / FRAC_PI_2).ceil() as usize).max(1);
+        let (f0, d0, ..) = s.arc_eval(arc, 0.0);
+        let mut prev = (0.0, d0);
+        let mut f_end = f0;
+        let mut best: Option<(f64, Vec3, Vec3)> = None;
+        for k in 1..=pieces {
+            let th = arc.theta * k as f64 / pieces as f64;
+            let (f, d, ..) = s.arc_eval(arc, th);
+            if prev.1 > 0.0 && d < 0.0 {
+                let (u, _, _) = s.arc_max(arc, prev.0, th);
+                let w = a.support(u);
+                let g = u.dot(arc.p - w);
+                if best.is_none_or(|(bg, ..)| g > bg) {
+                    best = Some((g, u, w));
+                }
+            }
+            prev = (th, d);
+            f_end = f;
+        }
+        // The arc's maximum at an end (a face's direction) belongs to that face.
+        let (g, u, w) = best.filter(|&(g, ..)| g >= f0.max(f_end))?;
+        // At the maximum f' = 0: w + u·g lies on the edge's line.
+        Some((g, u, w, w + u * g))
+    }
+
+    fn vertex_max(
+        &self,
+        p: Vec3,
+        inward: Vec3,
+        in_cone: &dyn Fn(Vec3) -> bool,
+        scale: f64,
+    ) -> Option<(f64, Vec3, Vec3)> {
+        let a = self.0;
+        let point = Point(p);
+        // From the line of centres, then from inside the cone.
+        for start in [p - a.center(), inward] {
+            let n = start.norm();
+            if !(n > 0.0 && n.is_finite()) {
+                continue;
+            }
+            let u0 = start / n;
+            let s0 = a.support(u0);
+            let g0 = u0.dot(p - s0);
+            // A direction along which the point is outside A proves it outside.
+            if g0 > 0.0 {
+                return None;
+            }
+            let c = newton_from(a, &point, (u0, g0, s0, p), scale, TOL);
+            if c.distance < 0.0 && in_cone(c.normal) {
+                return Some((c.distance, c.normal, c.witness_a));
+            }
+        }
+        None
+    }
+}
+
 /// Whether the point `q` of a triangle's plane lies in it (to 1e-12 of `size`).
 fn inside(q: Vec3, [p0, p1, p2]: [Vec3; 3], size: f64) -> bool {
     let (cp, _) = closest_point_on_triangle(q, p0, p1, p2);
@@ -252,9 +386,9 @@ fn inside(q: Vec3, [p0, p1, p2]: [Vec3; 3], size: f64) -> bool {
 }
 
 /// The contact at edge (i, j), if its sub-problem's maximum lies in its cone.
-fn edge<A: Convex + ?Sized>(
+fn edge<B: MeshBody + ?Sized>(
     mesh: &TriMesh,
-    a: &A,
+    a: &B,
     outer: f64,
     sc: &mut Scratch,
     i: u32,
@@ -306,46 +440,15 @@ fn edge<A: Convex + ?Sized>(
         w: dir(lo + FRAC_PI_2),
         theta: hi - lo,
     };
-    let mut s = ArcSearch {
-        a,
-        scale: outer,
-        iterations: 0,
-    };
-    // The maximum of f on the arc, piece by piece (at most a quarter circle each, on which
-    // f is unimodal where it is concave): a piece holds an interior maximum when f rises
-    // into it and falls out of it. *Why pieces:* the arc of a boundary edge is a half circle
-    // (both sides of the plate), on which f has a maximum on each side.
-    let pieces = ((arc.theta / FRAC_PI_2).ceil() as usize).max(1);
-    let (f0, d0, ..) = s.arc_eval(&arc, 0.0);
-    let mut prev = (0.0, d0);
-    let mut f_end = f0;
-    let mut best: Option<(f64, Vec3, Vec3)> = None;
-    for k in 1..=pieces {
-        let th = arc.theta * k as f64 / pieces as f64;
-        let (f, d, ..) = s.arc_eval(&arc, th);
-        if prev.1 > 0.0 && d < 0.0 {
-            let (u, _, _) = s.arc_max(&arc, prev.0, th);
-            let w = a.support(u);
-            let g = u.dot(pi - w);
-            if best.is_none_or(|(bg, ..)| g > bg) {
-                best = Some((g, u, w));
-            }
-        }
-        prev = (th, d);
-        f_end = f;
-    }
-    // The arc's maximum at an end (a face's direction) belongs to that face.
-    let best = best.filter(|&(g, ..)| g >= f0.max(f_end));
-    let (g, u, w) = best?;
+    let (g, u, w, on) = a.edge_max(&arc, outer)?;
     if g.is_nan() || g >= 0.0 {
         return None;
     }
-    // A's witness beyond an end of the segment: the vertex there is the contact.
-    let tau = e.dot(w - pi) / len2;
+    // The contact beyond an end of the segment: the vertex there is the contact.
+    let tau = e.dot(on - pi) / len2;
     if !(-1e-12..=1.0 + 1e-12).contains(&tau) {
         return None;
     }
-    let on = w + u * g;
     Some(MeshContact {
         distance: g,
         normal: -u,
@@ -358,9 +461,9 @@ fn edge<A: Convex + ?Sized>(
 }
 
 /// The contact at vertex `v`, if its sub-problem's maximum lies in its cone.
-fn vertex<A: Convex + ?Sized>(
+fn vertex<B: MeshBody + ?Sized>(
     mesh: &TriMesh,
-    a: &A,
+    a: &B,
     outer: f64,
     sc: &mut Scratch,
     v: u32,
@@ -386,33 +489,16 @@ fn vertex<A: Convex + ?Sized>(
         return None;
     }
     let in_cone = |u: Vec3| sc.dirs.iter().all(|d| -u.dot(*d) <= CONE_EPS * d.norm());
-    // From the line of centres, then from inside the cone (away from every edge).
+    // Inside the cone, away from every edge.
     let inward = sc.dirs.iter().fold(Vec3::ZERO, |s, d| s + *d / d.norm());
-    let point = Point(pv);
-    for start in [pv - a.center(), inward] {
-        let n = start.norm();
-        if !(n > 0.0 && n.is_finite()) {
-            continue;
-        }
-        let u0 = start / n;
-        let s0 = a.support(u0);
-        let g0 = u0.dot(pv - s0);
-        // A direction along which the point is outside A proves it outside.
-        if g0 > 0.0 {
-            return None;
-        }
-        let c = newton_from(a, &point, (u0, g0, s0, pv), outer, TOL);
-        if c.distance < 0.0 && in_cone(c.normal) {
-            return Some(MeshContact {
-                distance: c.distance,
-                normal: -c.normal,
-                point: (c.witness_a + pv) * 0.5,
-                witness: c.witness_a,
-                surface_point: pv,
-                patch,
-                feature: MeshFeature::Vertex,
-            });
-        }
-    }
-    None
+    let (g, u, w) = a.vertex_max(pv, inward, &in_cone, outer)?;
+    Some(MeshContact {
+        distance: g,
+        normal: -u,
+        point: (w + pv) * 0.5,
+        witness: w,
+        surface_point: pv,
+        patch,
+        feature: MeshFeature::Vertex,
+    })
 }

@@ -797,7 +797,7 @@ impl<A: Convex + ?Sized> ArcSearch<'_, A> {
 
 /// The arc of directions of an edge: u(θ) = cos θ u0 + sin θ w for θ in [0, theta]; on it the
 /// polytope's support point along −u is the edge, through `p`.
-pub(crate) struct Arc {
+pub struct Arc {
     /// A point of the edge.
     pub p: Vec3,
     /// The direction at θ = 0.
@@ -809,13 +809,14 @@ pub(crate) struct Arc {
 }
 
 impl Arc {
-    pub(crate) fn u(&self, th: f64) -> Vec3 {
+    /// The direction at `th`.
+    pub fn u(&self, th: f64) -> Vec3 {
         let (s, c) = th.sin_cos();
         self.u0 * c + self.w * s
     }
 
     /// du/dθ.
-    pub(crate) fn t(&self, th: f64) -> Vec3 {
+    pub fn t(&self, th: f64) -> Vec3 {
         let (s, c) = th.sin_cos();
         self.w * c - self.u0 * s
     }
