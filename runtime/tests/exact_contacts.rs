@@ -705,3 +705,99 @@ fn a_periodic_mesh_floor_continues_across_the_face() {
         assert!((c[0].normal - Vec3::new(0.0, 0.0, 1.0)).norm() < 1e-12);
     }
 }
+
+/// Elastic, frictionless spheroids thrown from the corners of a closed box at an icosahedral
+/// mesh obstacle in its middle (no gravity) strike its faces, edges and vertices. With a
+/// linear spring on the depth (no damping, no friction: the force is −k·δ along the normal,
+/// the gradient of k·δ²/2 where δ is the signed distance, whose normal turns continuously from
+/// one face's to the next over a convex surface) the exact mesh contact is conservative, and
+/// the kinetic energy (translation and rotation) is kept to the integrator's error, which must
+/// fall with the step: measured 1.7e-4 at dt = 4 µs and 3.6e-5 at 2 µs (3.6e-6 at 1 µs) over
+/// 0.08 s with some 300–600 contact-steps at edges or vertices. Asserted: below 1e-4 at 2 µs
+/// and at least three times smaller than at 4 µs (second order), with edge or vertex contacts
+/// (normals along no face normal) as well as face contacts. (With Hertz, whose stiffness
+/// follows the curvature at the turning contact point, the model itself is not conservative
+/// for spinning bodies; not tested here.)
+#[test]
+fn elastic_spheroids_around_a_mesh_obstacle_conserve_energy() {
+    let err_4 = obstacle_energy_error(4e-6);
+    let err_2 = obstacle_energy_error(2e-6);
+    assert!(err_2 < 1e-4, "energy error {err_2} at dt = 2 µs");
+    assert!(
+        err_2 < err_4 / 3.0,
+        "energy error {err_4} at 4 µs, {err_2} at 2 µs"
+    );
+}
+
+/// The relative change of the kinetic energy over 0.08 s of the obstacle scene of
+/// `elastic_spheroids_around_a_mesh_obstacle_conserve_energy` at step `dt`.
+fn obstacle_energy_error(dt: f64) -> f64 {
+    use dem_runtime::geometry::polyhedron::ConvexPolyhedron;
+    let mut sc = scene_of(vec![ellipsoid(2e-3, 1e-3, 1e-3); 8], 1e7, 0.006);
+    sc.domain.walls = Some(0);
+    let ico: Vec<Vec3> = icosahedron_vertices(2.5e-3)
+        .iter()
+        .map(|v| Vec3::new(v[0], v[1], v[2]))
+        .collect();
+    let hull = ConvexPolyhedron::from_points(&ico).expect("hull");
+    let tris: Vec<[[f64; 3]; 3]> = (0..hull.triangles().len())
+        .map(|t| hull.triangle(t).map(|v| v.to_array()))
+        .collect();
+    let normals: Vec<Vec3> = (0..hull.triangles().len())
+        .map(|t| {
+            let [a, b, c] = hull.triangle(t);
+            let n = (b - a).cross(c - a);
+            n / n.norm()
+        })
+        .collect();
+    sc.walls.push(mesh_wall("obstacle", &tris));
+    let mut sim = Simulation::new(
+        &sc,
+        vec![dem_runtime::reference::linear_spring_dashpot(
+            1.0, 0.0, 2000.0, 0.0,
+        )],
+        dt,
+        std::path::Path::new("."),
+    )
+    .expect("simulation");
+    let mut rng = dem_runtime::rng::Rng::new(29);
+    for k in 0..8 {
+        let s = |b: usize| if k >> b & 1 == 1 { 1.0 } else { -1.0 };
+        let x = Vec3::new(s(0), s(1), s(2)) * 3.5e-3;
+        // Towards the obstacle, off its centre by up to 2 mm, at 0.3 m/s.
+        let aim = Vec3::new(
+            rng.uniform(-2e-3, 2e-3),
+            rng.uniform(-2e-3, 2e-3),
+            rng.uniform(-2e-3, 2e-3),
+        );
+        let v = (aim - x) * (0.3 / (aim - x).norm());
+        sim.set_particle_state(k, x, v, Vec3::ZERO).expect("state");
+        let axis = Vec3::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), 1.0);
+        let q = Quat::from_axis_angle(axis / axis.norm(), rng.uniform(0.0, 3.0));
+        sim.set_particle_orientation(k, q).expect("orientation");
+    }
+    let wall = sim
+        .walls()
+        .iter()
+        .position(|w| w.name == "obstacle")
+        .expect("the obstacle");
+    let e0 = sim.mechanical_energy();
+    let (mut faces, mut others) = (0usize, 0usize);
+    for _ in 0..(0.08 / dt).round() as usize {
+        sim.step().expect("step");
+        for c in sim.contacts() {
+            if c.wall && c.b as usize == wall {
+                if normals.iter().any(|n| c.normal.dot(*n).abs() > 1.0 - 1e-9) {
+                    faces += 1;
+                } else {
+                    others += 1;
+                }
+            }
+        }
+    }
+    assert!(
+        faces > 100 && others > 100,
+        "mesh contact-steps: {faces} at faces, {others} at edges or vertices"
+    );
+    rel(sim.mechanical_energy(), e0)
+}
