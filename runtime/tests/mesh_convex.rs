@@ -363,3 +363,94 @@ fn a_concave_groove_gives_two_face_contacts() {
         }
     }
 }
+
+/// No placement makes the search panic or answer nonsense: random ellipsoids and
+/// superquadrics (aspect up to 5, blockiness up to 8) anywhere around and deep inside a bumpy
+/// terrain and a closed icosahedron, at any depth, give contacts with a negative distance, a
+/// unit normal and a patch of the mesh; a body with a non-finite orientation gives one contact
+/// with a NaN distance (the engine's monitor stops the run on it), one with a non-finite
+/// centre none (it is near no triangle), never a panic or a hang.
+#[test]
+fn any_placement_gives_sane_contacts() {
+    let mut rng = Rng::new(99);
+    let h = 0.2;
+    let heights: Vec<Vec<f64>> = (0..=6)
+        .map(|_| (0..=6).map(|_| rng.uniform(-0.2, 0.2)).collect())
+        .collect();
+    let p = |i: usize, j: usize| Vec3::new(i as f64 * h, j as f64 * h, heights[i][j]);
+    let mut terrain = Vec::new();
+    for i in 0..6 {
+        for j in 0..6 {
+            terrain.push([p(i, j), p(i + 1, j), p(i + 1, j + 1)]);
+            terrain.push([p(i, j), p(i + 1, j + 1), p(i, j + 1)]);
+        }
+    }
+    let ico = ConvexPolyhedron::from_points(&points(&icosahedron_vertices(0.3))).unwrap();
+    let ico_tris: Vec<[Vec3; 3]> = (0..ico.triangles().len())
+        .map(|t| {
+            let [a, b, c] = ico.triangle(t);
+            [
+                a + Vec3::new(0.6, 0.6, 0.4),
+                b + Vec3::new(0.6, 0.6, 0.4),
+                c + Vec3::new(0.6, 0.6, 0.4),
+            ]
+        })
+        .collect();
+    let meshes = [
+        TriMesh::new(terrain).unwrap(),
+        TriMesh::new(ico_tris).unwrap(),
+    ];
+    let mut seen = 0;
+    for k in 0..4000 {
+        let mesh = &meshes[k % 2];
+        let a = rng.uniform(0.02, 0.2);
+        let sq = if k % 3 == 0 {
+            Superquadric::new(
+                Vec3::new(a, a * rng.uniform(0.2, 1.0), a * rng.uniform(0.2, 1.0)),
+                [rng.uniform(2.0, 8.0), rng.uniform(2.0, 8.0)],
+            )
+            .unwrap()
+        } else {
+            Superquadric::ellipsoid(Vec3::new(
+                a,
+                a * rng.uniform(0.2, 1.0),
+                a * rng.uniform(0.2, 1.0),
+            ))
+            .unwrap()
+        };
+        let body = Placed {
+            shape: &sq,
+            position: Vec3::new(
+                rng.uniform(0.0, 1.2),
+                rng.uniform(0.0, 1.2),
+                rng.uniform(-0.3, 0.7),
+            ),
+            orientation: quat(&mut rng),
+        };
+        let found = contacts(mesh, &body);
+        for c in &found {
+            assert!(c.distance < 0.0, "{c:?}");
+            assert!((c.normal.norm() - 1.0).abs() < 1e-9, "{c:?}");
+            assert!((c.patch as usize) < mesh.patches, "{c:?}");
+            seen += 1;
+        }
+    }
+    assert!(seen > 500, "{seen} contacts");
+    // A NaN centre is near no triangle; a NaN orientation near the terrain is a NaN contact.
+    let sq = Superquadric::ellipsoid(Vec3::new(0.2, 0.1, 0.1)).unwrap();
+    let at = |position: Vec3, orientation: Quat| Placed {
+        shape: &sq,
+        position,
+        orientation,
+    };
+    assert!(contacts(
+        &meshes[0],
+        &at(Vec3::new(f64::NAN, 0.5, 0.0), Quat::IDENTITY)
+    )
+    .is_empty());
+    let found = contacts(
+        &meshes[0],
+        &at(Vec3::new(0.5, 0.5, 0.0), Quat::new(f64::NAN, 0.0, 0.0, 0.0)),
+    );
+    assert!(found.len() == 1 && found[0].distance.is_nan(), "{found:?}");
+}
