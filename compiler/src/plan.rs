@@ -436,15 +436,10 @@ pub fn wall_kernel(shape: &str, wall: &str) -> String {
         ("polyhedron", "cylinder") => "polyhedron–cylinder: through the tangent plane at the \
              particle's radial direction (error about L²/(2R))"
             .into(),
-        ("ellipsoid" | "superquadric", "mesh") => format!(
+        ("ellipsoid" | "superquadric" | "polyhedron", "mesh") => format!(
             "{shape}–triangle mesh: exact at faces, edges and vertices (the gap maximised over \
              each feature's cone of the whole mesh), one contact per touching surface"
         ),
-        ("polyhedron", "mesh") => "polyhedron–mesh: each surface patch the bounding sphere \
-             touches (one contact per touching surface, as for spheres) through its tangent \
-             plane at the closest point: exact on flat patches, approximate at convex edges and \
-             vertices"
-            .into(),
         (s, w) => format!("none in this build: {s}–{w} contact detection is not implemented"),
     }
 }

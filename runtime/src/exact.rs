@@ -30,10 +30,10 @@
 //! A cylinder is met through its tangent plane at the particle's radial direction: exact for
 //! a body of revolution about that direction, otherwise wrong by about L²/(2R) for a body of
 //! size L in a drum of radius R (a 5 mm grain in a 0.1 m drum: 0.1 mm, below typical overlaps
-//! only when L ≪ R; `dem plan` says so). A mesh meets an ellipsoid or superquadric exactly at
-//! its faces, edges and vertices ([`crate::geometry::mesh_convex`], one contact per touching
-//! surface, keyed by patch as for spheres); a polyhedron through the tangent plane at the
-//! closest point of each patch its bounding sphere touches, exact on flat patches.
+//! only when L ≪ R; `dem plan` says so). A mesh meets every exact body exactly at its faces,
+//! edges and vertices ([`crate::geometry::mesh_convex`], one contact per touching surface,
+//! keyed by patch as for spheres); a polyhedron under a law on the overlap volume through the
+//! tangent plane at the closest point of each patch its bounding sphere touches.
 //!
 //! **The Hertz radius.** A Hertz-type law takes the reduced radius 1/(1/R_a + 1/R_b) of the
 //! Gaussian radii of curvature √(r₁ r₂) at the witness points (Podlozhnyuk, Pirker & Kloss
@@ -722,10 +722,11 @@ pub fn wall(
 
 /// The contacts of the exact body of sphere `s` (centred at `x`, the centre as the mesh
 /// query saw it) with mesh wall `w`, whose bounding sphere touches the patches `hits`, into
-/// `out`: an ellipsoid or superquadric through [`mesh_convex`], exact at faces, edges and
-/// vertices, one contact per touching surface keyed by patch as for spheres; a polyhedron
-/// against the tangent plane at each touched patch's closest point (exact on a flat patch;
-/// at a convex edge or vertex the plane a sphere would feel there).
+/// `out`: through [`mesh_convex`], exact at faces, edges and vertices, one contact per
+/// touching surface keyed by patch as for spheres (ellipsoids and superquadrics by their
+/// support maps, polyhedra by their vertices and edges). A polyhedron under a law on the
+/// overlap volume meets the tangent plane at each touched patch's closest point instead (the
+/// volume kernel is the plane's; exact on a flat patch).
 #[allow(clippy::too_many_arguments)]
 pub fn mesh_contacts(
     w: usize,
@@ -753,11 +754,9 @@ pub fn mesh_contacts(
     else {
         return;
     };
-    let Surface::Smooth(sq) = body.surf else {
-        // A polyhedron: each touched patch's tangent plane at its closest point (exact on a
-        // flat patch). *Why not the feature search:* a polyhedron's support along a face
-        // direction is a set (a face or an edge of it, as when a block rests flat), and the
-        // face and edge tests of `mesh_convex` assume one support point.
+    if matches!(body.surf, Surface::Poly(_)) && props.volume {
+        // A law on the overlap volume: the polyhedron's cut by each touched patch's tangent
+        // plane (the volume kernel is the plane's; exact on a flat patch).
         for hit in hits {
             let point = x - hit.normal * (sph.radius[s] - hit.overlap);
             if let Some(g) =
@@ -767,7 +766,7 @@ pub fn mesh_contacts(
             }
         }
         return;
-    };
+    }
     // The body in the mesh frame, and its periodic images where its bounding sphere crosses
     // a periodic face of the box: a mesh that spans a periodic axis continues there, so a
     // long body reaching across the face meets the mesh's other end. Edges and vertices on a
@@ -804,12 +803,20 @@ pub fn mesh_contacts(
     for &o in &shifts {
         let centre = rotation.rotate_inv(x + o - *origin);
         let from = all.len();
-        let local = Placed {
-            shape: &sq,
-            position: centre,
-            orientation,
-        };
-        mesh_convex::feature_contacts(&mesh.0, &mesh_convex::Smooth(&local), r, &mut all);
+        match body.surf {
+            Surface::Smooth(sq) => {
+                let local = Placed {
+                    shape: &sq,
+                    position: centre,
+                    orientation,
+                };
+                mesh_convex::feature_contacts(&mesh.0, &mesh_convex::Smooth(&local), r, &mut all);
+            }
+            Surface::Poly(p) => {
+                let local = mesh_convex::PolyBody::new(p, centre, orientation);
+                mesh_convex::feature_contacts(&mesh.0, &local, r, &mut all);
+            }
+        }
         let mut k = from;
         while k < all.len() {
             let c = &mut all[k];
@@ -832,13 +839,16 @@ pub fn mesh_contacts(
     for c in &found {
         let normal = rotation.rotate(c.normal);
         let point = rotation.rotate(c.point) + *origin;
-        let radius = Placed {
-            shape: &sq,
-            position: rotation.rotate_inv(x - *origin),
-            orientation,
-        }
-        .gaussian_radius(c.witness)
-        .min(body.cap);
+        let radius = match body.surf {
+            Surface::Smooth(sq) => Placed {
+                shape: &sq,
+                position: rotation.rotate_inv(x - *origin),
+                orientation,
+            }
+            .gaussian_radius(c.witness)
+            .min(body.cap),
+            Surface::Poly(_) => body.cap,
+        };
         let g = wall_record(
             (w, c.patch),
             wall,

@@ -1,6 +1,7 @@
-//! Contact of a smooth convex body (ellipsoid or superquadric) with a triangle-mesh wall:
-//! signed distance, normal and contact point, exact at faces, edges and vertices, one contact
-//! per touching surface.
+//! Contact of a convex body (ellipsoid, superquadric: [`Smooth`]; polyhedron: [`PolyBody`])
+//! with a triangle-mesh wall: signed distance, normal and contact point, exact at faces, edges
+//! and vertices, one contact per touching surface. The method is described for a smooth
+//! body; what a polyhedron changes is at [`PolyBody`] and `best_per_convex_piece`.
 //!
 //! **Method: the gap maximised feature by feature, each in its cone of the whole mesh.** As in
 //! [`super::sq_poly`], the signed distance of the body A and a convex piece of surface is the
@@ -33,11 +34,19 @@
 //! A triangle whose plane A does not cross cannot be touched, nor can its edges and vertices:
 //! one support evaluation per nearby triangle rejects it.
 //!
-//! **Tested** (module tests): on closed convex meshes (a cube and an icosahedron as STL
-//! triangles, flat faces split in two) against the exact body–polyhedron contact of
-//! [`super::sq_poly`] for random ellipsoids and superquadrics touching faces, edges and
-//! vertices: one contact with its distance and normal; the rim of an open plate against a
-//! dense search over directions; a concave groove gives two contacts.
+//! **Tested** (`runtime/tests/mesh_convex.rs`): on closed convex meshes (a cube and an
+//! icosahedron as STL triangles, flat faces split in two) against the exact body–polyhedron
+//! contact of [`super::sq_poly`] for random ellipsoids and superquadrics, and against the
+//! separating-axis test for random polyhedra, touching faces, edges and vertices: one contact
+//! with its distance and normal; spheres on a bumpy terrain get the sphere rule's contacts;
+//! the rim of an open plate against a dense search over directions; a concave groove gives
+//! two contacts; random placements at any depth give sane contacts.
+//!
+//! **Orientation.** A face takes the body's side from the nearby triangle nearest the body's
+//! centre, carried to the others by the triangles' winding when they are wound consistently
+//! (else each triangle takes the side of the centre); a plane counts as crossed only with
+//! parts of the body on both sides. Edges and vertices beyond the bounding sphere are not
+//! searched.
 //!
 //! **Limits.** Overlaps deeper than the body's local radius of curvature can leave gap not
 //! concave: a feature may then report its best local maximum, or none.
@@ -46,8 +55,9 @@ use std::cell::RefCell;
 use std::f64::consts::FRAC_PI_2;
 
 use super::contact_sq::{newton_from, Convex};
+use super::polytope::Polytope;
 use super::sq_poly::{Arc, ArcSearch, Point, TOL};
-use crate::math::Vec3;
+use crate::math::{Quat, Vec3};
 use crate::mesh::{closest_point_on_triangle, TriMesh};
 
 /// Relative tolerance of the cone tests (as the sphere rule's).
@@ -82,6 +92,8 @@ pub struct MeshContact {
     pub patch: u32,
     /// The feature.
     pub feature: MeshFeature,
+    /// A triangle of the feature (the face itself for a face).
+    pub triangle: u32,
 }
 
 /// Per-thread buffers of one query.
@@ -163,11 +175,16 @@ fn search<B: MeshBody + ?Sized>(mesh: &TriMesh, a: &B, outer: f64, sc: &mut Scra
     mesh.candidates(c, outer, &mut sc.tris);
     sc.crossed.clear();
     sc.faces.clear();
+    let side = body_side(mesh, c, &sc.tris);
     // Faces, and which planes A crosses.
     for &t in &sc.tris {
         let [p0, p1, p2] = mesh.corners(t as usize);
         let n0 = mesh.normal(t as usize);
-        let n = if n0.dot(c - p0) >= 0.0 { n0 } else { -n0 };
+        let n = match side {
+            Some(s) => n0 * s,
+            None if n0.dot(c - p0) >= 0.0 => n0,
+            None => -n0,
+        };
         let hit = a.plane(n, p0);
         let dist = hit.distance;
         if dist.is_nan() {
@@ -179,12 +196,19 @@ fn search<B: MeshBody + ?Sized>(mesh: &TriMesh, a: &B, outer: f64, sc: &mut Scra
                 surface_point: hit.foot,
                 patch: mesh.patch[t as usize],
                 feature: MeshFeature::Face,
+                triangle: t,
             });
             return;
         }
-        let crossed = dist < 0.0;
+        // Crossed: parts of the body on both sides (with the side from the winding, the body
+        // may lie wholly behind a far face's plane).
+        let crossed = dist < 0.0 && (side.is_none() || a.plane(-n, p0).distance < 0.0);
         sc.crossed.push(crossed);
         if crossed && inside(hit.foot, [p0, p1, p2], outer) {
+            sc.faces.push((t, n, hit));
+        } else if crossed && a.support_set() {
+            // A polyhedron's deepest vertex may tie with others (a face or an edge of it
+            // parallel to the plane): any of them over the patch makes the face's contact.
             sc.faces.push((t, n, hit));
         }
     }
@@ -197,11 +221,12 @@ fn search<B: MeshBody + ?Sized>(mesh: &TriMesh, a: &B, outer: f64, sc: &mut Scra
     // chord of A along it from there is longer than the overlap.
     for &(t, n, hit) in &sc.faces {
         let patch = mesh.patch[t as usize];
-        let meets = a.on_plane(n, hit).is_some_and(|x| {
+        let in_patch = |x: Vec3| {
             sc.tris.iter().any(|&o| {
                 mesh.patch[o as usize] == patch && inside(x, mesh.corners(o as usize), outer)
             })
-        });
+        };
+        let meets = a.meets(n, hit, &in_patch);
         if meets {
             sc.found.push(MeshContact {
                 distance: hit.distance,
@@ -211,6 +236,7 @@ fn search<B: MeshBody + ?Sized>(mesh: &TriMesh, a: &B, outer: f64, sc: &mut Scra
                 surface_point: hit.foot,
                 patch: mesh.patch[t as usize],
                 feature: MeshFeature::Face,
+                triangle: t,
             });
         }
     }
@@ -243,6 +269,88 @@ fn search<B: MeshBody + ?Sized>(mesh: &TriMesh, a: &B, outer: f64, sc: &mut Scra
             sc.found.push(hit);
         }
     }
+    if a.support_set() && sc.found.len() > 1 {
+        best_per_convex_piece(mesh, sc);
+    }
+}
+
+/// Keeps, of the feature contacts in `sc.found`, the least deep one per convex piece of the
+/// nearby surface: triangles joined across edges that are flat or convex seen from the side
+/// the contact's normal points to (the triangles' winding orients them; a side the other way
+/// sees the same edges the other way). *Why:* a polyhedron's gap over directions is not
+/// concave (it is the least of the sinusoids of its vertices), so several features of one
+/// convex piece can hold a local maximum in their cones; the signed distance from the piece
+/// is the largest of them, as in the separating-axis test. Across a concave bend each side
+/// keeps its own.
+fn best_per_convex_piece(mesh: &TriMesh, sc: &mut Scratch) {
+    let n = sc.tris.len();
+    fn root(parent: &mut [usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
+        }
+        i
+    }
+    // Pieces seen from the front (winding) side and from the back.
+    let mut front: Vec<usize> = (0..n).collect();
+    let mut back: Vec<usize> = (0..n).collect();
+    for k1 in 0..n {
+        let t1 = sc.tris[k1] as usize;
+        let tri1 = mesh.triangles[t1];
+        let [p0, ..] = mesh.corners(t1);
+        let n1 = mesh.normal(t1);
+        for k2 in k1 + 1..n {
+            let tri2 = mesh.triangles[sc.tris[k2] as usize];
+            if tri2.iter().filter(|v| tri1.contains(v)).count() != 2 {
+                continue;
+            }
+            let Some(&o) = tri2.iter().find(|v| !tri1.contains(v)) else {
+                continue;
+            };
+            let d = mesh.vertices[o as usize] - p0;
+            let h = n1.dot(d);
+            let tol = 1e-9 * d.norm();
+            // Convex seen from the front: the other triangle bends away behind the plane.
+            for (parent, joined) in [(&mut front, h <= tol), (&mut back, h >= -tol)] {
+                if joined {
+                    let (r1, r2) = (root(parent, k1), root(parent, k2));
+                    parent[r1.max(r2)] = r1.min(r2);
+                }
+            }
+        }
+    }
+    let slot = |h: &MeshContact| sc.tris.iter().position(|&x| x == h.triangle);
+    let side = |h: &MeshContact| h.normal.dot(mesh.normal(h.triangle as usize)) >= 0.0;
+    let m = sc.found.len();
+    let pieces: Vec<Option<(bool, usize)>> = sc
+        .found
+        .iter()
+        .map(|h| {
+            let k = slot(h)?;
+            let seen_from_front = side(h);
+            let parent = if seen_from_front {
+                &mut front
+            } else {
+                &mut back
+            };
+            Some((seen_from_front, root(parent, k)))
+        })
+        .collect();
+    let keep: Vec<bool> = (0..m)
+        .map(|i| {
+            !(0..m).any(|j| {
+                j != i
+                    && pieces[j] == pieces[i]
+                    && (sc.found[j].distance > sc.found[i].distance
+                        || (sc.found[j].distance == sc.found[i].distance && j < i))
+            })
+        })
+        .collect();
+    let mut k = 0;
+    sc.found.retain(|_| {
+        k += 1;
+        keep[k - 1]
+    });
 }
 
 /// A body against a plane: its signed distance (negative: overlapping), its witness (the
@@ -260,16 +368,21 @@ pub struct PlaneHit {
     pub foot: Vec3,
 }
 
-/// What the mesh search needs of a convex body (mesh frame): the three sub-problems (for
-/// smooth bodies, [`Smooth`]; a polyhedron would need its own, see architecture.md).
+/// What the mesh search needs of a convex body (mesh frame): the three sub-problems
+/// ([`Smooth`] for ellipsoids and superquadrics, [`PolyBody`] for polyhedra).
 pub trait MeshBody {
     /// A point inside, m.
     fn center(&self) -> Vec3;
     /// The body against the plane through `p0` with unit normal `n` (towards its centre).
     fn plane(&self, n: Vec3, p0: Vec3) -> PlaneHit;
-    /// A point of the body's section by the plane of `hit` (unit normal `n`) near the
-    /// contact, if there is one: it must lie on the face's patch for the face to count.
-    fn on_plane(&self, n: Vec3, hit: PlaneHit) -> Option<Vec3>;
+    /// Whether the body against the plane of `hit` (unit normal `n`) is the face's contact:
+    /// its support there lies over the face's patch (`in_patch`, for points of the plane) and
+    /// it truly meets the plane there.
+    fn meets(&self, n: Vec3, hit: PlaneHit, in_patch: &dyn Fn(Vec3) -> bool) -> bool;
+    /// Whether its support along a direction can be a set (a polyhedron's face or edge).
+    fn support_set(&self) -> bool {
+        false
+    }
     /// The largest gap u·(p − s(u)) over the arc's directions at a point inside it (p the arc's
     /// point, on the edge), if it is larger than at both ends: (gap, u, the body's witness,
     /// the witness on the edge's line).
@@ -306,10 +419,10 @@ impl<A: Convex + ?Sized> MeshBody for Smooth<'_, A> {
         }
     }
 
-    /// The foot of the deepest point, when it lies in the body (always for an overlap
-    /// shallower than the body's chord along its normal there).
-    fn on_plane(&self, _n: Vec3, hit: PlaneHit) -> Option<Vec3> {
-        (self.0.gauge(hit.foot).0 <= 1.0).then_some(hit.foot)
+    /// The foot of the deepest point over the patch and inside the body (always for an
+    /// overlap shallower than the body's chord along its normal there).
+    fn meets(&self, _n: Vec3, hit: PlaneHit, in_patch: &dyn Fn(Vec3) -> bool) -> bool {
+        in_patch(hit.foot) && self.0.gauge(hit.foot).0 <= 1.0
     }
 
     fn edge_max(&self, arc: &Arc, scale: f64) -> Option<(f64, Vec3, Vec3, Vec3)> {
@@ -379,6 +492,217 @@ impl<A: Convex + ?Sized> MeshBody for Smooth<'_, A> {
     }
 }
 
+/// A convex polyhedron placed in the mesh frame: vertices, faces (outward normal, offset
+/// n·x = offset, counter-clockwise vertex loop) and edges (end vertices) there.
+pub struct PolyBody {
+    verts: Vec<Vec3>,
+    faces: Vec<(Vec3, f64, Vec<u32>)>,
+    edges: Vec<(u32, u32)>,
+    center: Vec3,
+    /// Tolerance of ties and inside tests, m (1e-12 of the bounding radius).
+    tol: f64,
+}
+
+impl PolyBody {
+    /// `poly` with its body origin at `center` and orientation `q` (body → mesh frame).
+    pub fn new(poly: &Polytope, center: Vec3, q: Quat) -> PolyBody {
+        let verts: Vec<Vec3> = poly
+            .vertices
+            .iter()
+            .map(|v| center + q.rotate(*v))
+            .collect();
+        let faces = poly
+            .faces
+            .iter()
+            .map(|f| {
+                let n = q.rotate(f.normal);
+                (n, f.offset + n.dot(center), f.vertices.clone())
+            })
+            .collect();
+        PolyBody {
+            verts,
+            faces,
+            edges: poly.edges.iter().map(|e| (e.a, e.b)).collect(),
+            center,
+            tol: 1e-12 * poly.bounding_radius,
+        }
+    }
+
+    /// Its support value along `u`.
+    fn h(&self, u: Vec3) -> f64 {
+        self.verts
+            .iter()
+            .fold(f64::NEG_INFINITY, |m, v| m.max(u.dot(*v)))
+    }
+
+    /// Whether `x` (on face `f`'s plane) lies in that face.
+    fn in_face(&self, f: usize, x: Vec3) -> bool {
+        let (n, _, lp) = &self.faces[f];
+        (0..lp.len()).all(|k| {
+            let (a, b) = (
+                self.verts[lp[k] as usize],
+                self.verts[lp[(k + 1) % lp.len()] as usize],
+            );
+            (b - a).cross(x - a).dot(*n) >= -self.tol * (b - a).norm()
+        })
+    }
+}
+
+impl MeshBody for PolyBody {
+    fn center(&self) -> Vec3 {
+        self.center
+    }
+
+    /// The vertices below the plane, averaged by depth (as against a plane wall,
+    /// `polytope::poly_plane`): the contact point half way into the overlap.
+    fn plane(&self, n: Vec3, p0: Vec3) -> PlaneHit {
+        let (mut deepest, mut witness) = (f64::INFINITY, self.center);
+        let (mut sw, mut sp) = (0.0, Vec3::ZERO);
+        for v in &self.verts {
+            let d = n.dot(*v - p0);
+            if d < deepest {
+                (deepest, witness) = (d, *v);
+            }
+            if d < 0.0 {
+                sw -= d;
+                sp += (*v - n * (0.5 * d)) * -d;
+            }
+        }
+        PlaneHit {
+            distance: deepest,
+            witness,
+            point: if sw > 0.0 { sp / sw } else { witness },
+            foot: witness - n * deepest,
+        }
+    }
+
+    /// Some vertex of its support (those tied with the deepest) over the patch. *Why:* the
+    /// face direction is a local maximum of the gap exactly when the support projects onto
+    /// the face; a face of the polyhedron larger than the patch is met at the patch's
+    /// vertices instead (each inside it, along its face normal).
+    fn meets(&self, n: Vec3, hit: PlaneHit, in_patch: &dyn Fn(Vec3) -> bool) -> bool {
+        let lo = hit.distance;
+        let p0 = hit.foot;
+        self.verts.iter().any(|v| {
+            let d = n.dot(*v - p0);
+            d <= lo + self.tol && in_patch(*v - n * d)
+        })
+    }
+
+    fn support_set(&self) -> bool {
+        true
+    }
+
+    /// On the arc the gap is the least over the vertices of a sinusoid, and where the bodies
+    /// overlap its maxima are at kinks: directions perpendicular to the mesh edge and to an
+    /// edge of the polyhedron along which the polyhedron's support is that edge (the
+    /// edge–edge axes of the separating-axis test), where the gap rises into the kink from one
+    /// side and falls from it on the other, and where the closest points of the two edges'
+    /// lines lie on the polyhedron's edge (the edges' Minkowski face holds the contact).
+    fn edge_max(&self, arc: &Arc, _scale: f64) -> Option<(f64, Vec3, Vec3, Vec3)> {
+        let e = arc.u0.cross(arc.w);
+        let mut best: Option<(f64, Vec3, Vec3, Vec3)> = None;
+        for &(ia, ib) in &self.edges {
+            let (va, vb) = (self.verts[ia as usize], self.verts[ib as usize]);
+            let d = vb - va;
+            let c = e.cross(d);
+            let len = c.norm();
+            if len.is_nan() || len <= 1e-9 * d.norm() {
+                continue;
+            }
+            for u in [c / len, -c / len] {
+                let th = u.dot(arc.w).atan2(u.dot(arc.u0));
+                if !(th > 0.0 && th < arc.theta) {
+                    continue;
+                }
+                let hu = u.dot(va);
+                if self.h(u) > hu + self.tol {
+                    continue;
+                }
+                let g = u.dot(arc.p) - hu;
+                // The two pieces meeting at the kink: a maximum when one rises into it and
+                // the other falls from it.
+                let t = e.cross(u);
+                let (da, db) = (t.dot(arc.p - va), t.dot(arc.p - vb));
+                if !(da.max(db) > 0.0 && da.min(db) < 0.0) {
+                    continue;
+                }
+                // The closest points of the lines: on the polyhedron's edge, and the mesh
+                // edge's line point (where it lies along the mesh edge is checked by the
+                // caller).
+                let r = arc.p - va;
+                let (b, dd) = (e.dot(d), d.norm2());
+                let s = (r.dot(d) - b * e.dot(r)) / (dd - b * b);
+                if !(-1e-12..=1.0 + 1e-12).contains(&s) {
+                    continue;
+                }
+                let on_poly = va + d * s;
+                let line = arc.p + e * e.dot(on_poly - arc.p);
+                if best.is_none_or(|(bg, ..)| g > bg) {
+                    best = Some((g, u, on_poly, line));
+                }
+            }
+        }
+        best
+    }
+
+    /// A point inside the polyhedron against a face plane whose foot lies in the face (the
+    /// local maxima of u·p − h(u) over directions), the highest with its normal in the cone.
+    fn vertex_max(
+        &self,
+        p: Vec3,
+        _inward: Vec3,
+        in_cone: &dyn Fn(Vec3) -> bool,
+        _scale: f64,
+    ) -> Option<(f64, Vec3, Vec3)> {
+        let mut best: Option<(f64, Vec3, Vec3)> = None;
+        for (f, (n, off, _)) in self.faces.iter().enumerate() {
+            let g = n.dot(p) - off;
+            if best.is_some_and(|(bg, ..)| g <= bg) || !in_cone(*n) {
+                continue;
+            }
+            let foot = p - *n * g;
+            if self.in_face(f, foot) {
+                best = Some((g, *n, foot));
+            }
+        }
+        best.filter(|&(g, ..)| g < 0.0)
+    }
+}
+
+/// The side of the nearby surface the body is on, as a sign of the triangles' winding
+/// normals: that of the triangle nearest its centre (the sphere rule's side), carried to the
+/// others by their winding, when the nearby triangles are wound consistently (each shared
+/// edge run both ways); `None` otherwise (each triangle then takes the side of the centre).
+/// *Why:* a long body beside a closed mesh's edge can have its centre behind the plane of
+/// the face next to the one it touches, and would meet that face "from inside".
+fn body_side(mesh: &TriMesh, c: Vec3, tris: &[u32]) -> Option<f64> {
+    let mut best = (f64::INFINITY, 1.0);
+    for &t in tris {
+        let [p0, p1, p2] = mesh.corners(t as usize);
+        let (q, _) = closest_point_on_triangle(c, p0, p1, p2);
+        let d = (c - q).norm2();
+        if d < best.0 {
+            let n0 = mesh.normal(t as usize);
+            best = (d, if n0.dot(c - q) >= 0.0 { 1.0 } else { -1.0 });
+        }
+    }
+    for (k, &t1) in tris.iter().enumerate() {
+        let a = mesh.triangles[t1 as usize];
+        for &t2 in &tris[k + 1..] {
+            let b = mesh.triangles[t2 as usize];
+            for e in 0..3 {
+                let (i, j) = (a[e], a[(e + 1) % 3]);
+                // The same directed edge in both: wound against each other.
+                if (0..3).any(|f| b[f] == i && b[(f + 1) % 3] == j) {
+                    return None;
+                }
+            }
+        }
+    }
+    best.0.is_finite().then_some(best.1)
+}
+
 /// Whether the point `q` of a triangle's plane lies in it (to 1e-12 of `size`).
 fn inside(q: Vec3, [p0, p1, p2]: [Vec3; 3], size: f64) -> bool {
     let (cp, _) = closest_point_on_triangle(q, p0, p1, p2);
@@ -395,13 +719,21 @@ fn edge<B: MeshBody + ?Sized>(
     j: u32,
 ) -> Option<MeshContact> {
     let (pi, pj) = (mesh.vertices[i as usize], mesh.vertices[j as usize]);
+    // Beyond the body's reach no contact, and its triangles need not all be nearby (the cone
+    // below would be too wide).
     let e = pj - pi;
     let len2 = e.norm2();
+    let c = a.center();
+    let near = pi + e * ((c - pi).dot(e) / len2).clamp(0.0, 1.0);
+    if (c - near).norm() > outer {
+        return None;
+    }
     let eh = e / len2.sqrt();
     // In-plane directions from the edge into each triangle that shares it; every such
     // triangle within reach of A is among the nearby ones, and A must cross each one's plane.
     sc.dirs.clear();
     sc.patches.clear();
+    let mut first = u32::MAX;
     for (k, &t) in sc.tris.iter().enumerate() {
         let tri = mesh.triangles[t as usize];
         if !(tri.contains(&i) && tri.contains(&j)) {
@@ -415,6 +747,7 @@ fn edge<B: MeshBody + ?Sized>(
         let tk = d - eh * eh.dot(d);
         sc.dirs.push(tk / tk.norm());
         sc.patches.push(mesh.patch[t as usize]);
+        first = first.min(t);
     }
     let patch = sc.patches.iter().copied().min()?;
     // An edge inside a flat patch has only the face's direction.
@@ -457,6 +790,7 @@ fn edge<B: MeshBody + ?Sized>(
         surface_point: on,
         patch,
         feature: MeshFeature::Edge,
+        triangle: first,
     })
 }
 
@@ -469,9 +803,12 @@ fn vertex<B: MeshBody + ?Sized>(
     v: u32,
 ) -> Option<MeshContact> {
     let pv = mesh.vertices[v as usize];
+    if (pv - a.center()).norm() > outer {
+        return None;
+    }
     // The edges from v (once per triangle side; repeats do not change the test).
     sc.dirs.clear();
-    let mut patch = u32::MAX;
+    let (mut patch, mut first) = (u32::MAX, u32::MAX);
     for (k, &t) in sc.tris.iter().enumerate() {
         let tri = mesh.triangles[t as usize];
         if !tri.contains(&v) {
@@ -481,6 +818,7 @@ fn vertex<B: MeshBody + ?Sized>(
             return None;
         }
         patch = patch.min(mesh.patch[t as usize]);
+        first = first.min(t);
         for &o in tri.iter().filter(|&&o| o != v) {
             sc.dirs.push(mesh.vertices[o as usize] - pv);
         }
@@ -500,5 +838,6 @@ fn vertex<B: MeshBody + ?Sized>(
         surface_point: pv,
         patch,
         feature: MeshFeature::Vertex,
+        triangle: first,
     })
 }
