@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{cube_vertices, icosahedron_vertices};
+use common::{cube_vertices, icosahedron_vertices, quat, unit};
 use dem_runtime::geometry::contact_sq::Placed;
 use dem_runtime::geometry::mesh_convex::{convex_mesh_contacts, MeshContact, MeshFeature};
 use dem_runtime::geometry::minimise_on_sphere;
@@ -16,24 +16,6 @@ use dem_runtime::geometry::superquadric::Superquadric;
 use dem_runtime::math::{Quat, Vec3};
 use dem_runtime::mesh::{MeshScratch, TriMesh};
 use dem_runtime::rng::Rng;
-
-fn unit(rng: &mut Rng) -> Vec3 {
-    loop {
-        let p = Vec3::new(
-            rng.uniform(-1.0, 1.0),
-            rng.uniform(-1.0, 1.0),
-            rng.uniform(-1.0, 1.0),
-        );
-        let n = p.norm();
-        if n > 0.1 && n <= 1.0 {
-            return p / n;
-        }
-    }
-}
-
-fn quat(rng: &mut Rng) -> Quat {
-    Quat::from_axis_angle(unit(rng), rng.uniform(0.0, std::f64::consts::TAU))
-}
 
 fn points(v: &[[f64; 3]]) -> Vec<Vec3> {
     v.iter().map(|p| Vec3::new(p[0], p[1], p[2])).collect()

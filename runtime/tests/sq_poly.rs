@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{cube_polytope, hull_polytope, icosahedron_polytope};
+use common::{cube_polytope, hull_polytope, icosahedron_polytope, quat, unit};
 use dem_runtime::geometry::contact_sq::{Convex, Placed, WorldEllipsoid};
 use dem_runtime::geometry::minimise_on_sphere;
 use dem_runtime::geometry::polytope::poly_sphere;
@@ -13,24 +13,6 @@ use dem_runtime::geometry::sq_poly::{sq_poly, PlacedPolytope, Radii, Search};
 use dem_runtime::geometry::superquadric::Superquadric;
 use dem_runtime::math::{Quat, Vec3};
 use dem_runtime::rng::Rng;
-
-fn unit(rng: &mut Rng) -> Vec3 {
-    loop {
-        let p = Vec3::new(
-            rng.uniform(-1.0, 1.0),
-            rng.uniform(-1.0, 1.0),
-            rng.uniform(-1.0, 1.0),
-        );
-        let n = p.norm();
-        if n > 0.1 && n <= 1.0 {
-            return p / n;
-        }
-    }
-}
-
-fn quat(rng: &mut Rng) -> Quat {
-    Quat::from_axis_angle(unit(rng), rng.uniform(0.0, std::f64::consts::TAU))
-}
 
 fn radii(sq: &Superquadric) -> Radii {
     Radii {

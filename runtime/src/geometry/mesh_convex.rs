@@ -188,16 +188,7 @@ fn search<B: MeshBody + ?Sized>(mesh: &TriMesh, a: &B, outer: f64, sc: &mut Scra
         let hit = a.plane(n, p0);
         let dist = hit.distance;
         if dist.is_nan() {
-            sc.found.push(MeshContact {
-                distance: f64::NAN,
-                normal: n,
-                point: hit.point,
-                witness: hit.witness,
-                surface_point: hit.foot,
-                patch: mesh.patch[t as usize],
-                feature: MeshFeature::Face,
-                triangle: t,
-            });
+            sc.found.push(face_contact(mesh, t, n, hit));
             return;
         }
         // Crossed: parts of the body on both sides (with the side from the winding, the body
@@ -226,18 +217,8 @@ fn search<B: MeshBody + ?Sized>(mesh: &TriMesh, a: &B, outer: f64, sc: &mut Scra
                 mesh.patch[o as usize] == patch && inside(x, mesh.corners(o as usize), outer)
             })
         };
-        let meets = a.meets(n, hit, &in_patch);
-        if meets {
-            sc.found.push(MeshContact {
-                distance: hit.distance,
-                normal: n,
-                point: hit.point,
-                witness: hit.witness,
-                surface_point: hit.foot,
-                patch: mesh.patch[t as usize],
-                feature: MeshFeature::Face,
-                triangle: t,
-            });
+        if a.meets(n, hit, &in_patch) {
+            sc.found.push(face_contact(mesh, t, n, hit));
         }
     }
     // The edges and vertices of the crossed triangles, each once.
@@ -701,6 +682,21 @@ fn body_side(mesh: &TriMesh, c: Vec3, tris: &[u32]) -> Option<f64> {
         }
     }
     best.0.is_finite().then_some(best.1)
+}
+
+/// The face contact of triangle `t` (normal `n` on the body's side) from the body against its
+/// plane.
+fn face_contact(mesh: &TriMesh, t: u32, n: Vec3, hit: PlaneHit) -> MeshContact {
+    MeshContact {
+        distance: hit.distance,
+        normal: n,
+        point: hit.point,
+        witness: hit.witness,
+        surface_point: hit.foot,
+        patch: mesh.patch[t as usize],
+        feature: MeshFeature::Face,
+        triangle: t,
+    }
 }
 
 /// Whether the point `q` of a triangle's plane lies in it (to 1e-12 of `size`).

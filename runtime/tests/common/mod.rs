@@ -323,3 +323,23 @@ pub fn settle_on_mesh_floor(
     }
     sim
 }
+
+/// A random unit vector (rejection sampling in the unit ball, away from its centre).
+pub fn unit(rng: &mut dem_runtime::rng::Rng) -> Vec3 {
+    loop {
+        let p = Vec3::new(
+            rng.uniform(-1.0, 1.0),
+            rng.uniform(-1.0, 1.0),
+            rng.uniform(-1.0, 1.0),
+        );
+        let n = p.norm();
+        if n > 0.1 && n <= 1.0 {
+            return p / n;
+        }
+    }
+}
+
+/// A random orientation: a random axis and angle.
+pub fn quat(rng: &mut dem_runtime::rng::Rng) -> Quat {
+    Quat::from_axis_angle(unit(rng), rng.uniform(0.0, std::f64::consts::TAU))
+}
