@@ -475,18 +475,20 @@ impl<A: Convex + ?Sized> MeshBody for Smooth<'_, A> {
 
 /// A convex polyhedron placed in the mesh frame: vertices, faces (outward normal, offset
 /// n·x = offset, counter-clockwise vertex loop) and edges (end vertices) there.
-pub struct PolyBody {
+pub struct PolyBody<'p> {
+    /// The shape (its face loops and edges index `verts` and `faces`).
+    poly: &'p Polytope,
     verts: Vec<Vec3>,
-    faces: Vec<(Vec3, f64, Vec<u32>)>,
-    edges: Vec<(u32, u32)>,
+    /// Outward normal and offset of each face.
+    faces: Vec<(Vec3, f64)>,
     center: Vec3,
     /// Tolerance of ties and inside tests, m (1e-12 of the bounding radius).
     tol: f64,
 }
 
-impl PolyBody {
+impl<'p> PolyBody<'p> {
     /// `poly` with its body origin at `center` and orientation `q` (body → mesh frame).
-    pub fn new(poly: &Polytope, center: Vec3, q: Quat) -> PolyBody {
+    pub fn new(poly: &'p Polytope, center: Vec3, q: Quat) -> PolyBody<'p> {
         let verts: Vec<Vec3> = poly
             .vertices
             .iter()
@@ -497,13 +499,13 @@ impl PolyBody {
             .iter()
             .map(|f| {
                 let n = q.rotate(f.normal);
-                (n, f.offset + n.dot(center), f.vertices.clone())
+                (n, f.offset + n.dot(center))
             })
             .collect();
         PolyBody {
+            poly,
             verts,
             faces,
-            edges: poly.edges.iter().map(|e| (e.a, e.b)).collect(),
             center,
             tol: 1e-12 * poly.bounding_radius,
         }
@@ -518,7 +520,7 @@ impl PolyBody {
 
     /// Whether `x` (on face `f`'s plane) lies in that face.
     fn in_face(&self, f: usize, x: Vec3) -> bool {
-        let (n, _, lp) = &self.faces[f];
+        let (n, lp) = (&self.faces[f].0, &self.poly.faces[f].vertices);
         (0..lp.len()).all(|k| {
             let (a, b) = (
                 self.verts[lp[k] as usize],
@@ -529,7 +531,7 @@ impl PolyBody {
     }
 }
 
-impl MeshBody for PolyBody {
+impl MeshBody for PolyBody<'_> {
     fn center(&self) -> Vec3 {
         self.center
     }
@@ -583,8 +585,8 @@ impl MeshBody for PolyBody {
     fn edge_max(&self, arc: &Arc, _scale: f64) -> Option<(f64, Vec3, Vec3, Vec3)> {
         let e = arc.u0.cross(arc.w);
         let mut best: Option<(f64, Vec3, Vec3, Vec3)> = None;
-        for &(ia, ib) in &self.edges {
-            let (va, vb) = (self.verts[ia as usize], self.verts[ib as usize]);
+        for pe in &self.poly.edges {
+            let (va, vb) = (self.verts[pe.a as usize], self.verts[pe.b as usize]);
             let d = vb - va;
             let c = e.cross(d);
             let len = c.norm();
@@ -637,7 +639,7 @@ impl MeshBody for PolyBody {
         _scale: f64,
     ) -> Option<(f64, Vec3, Vec3)> {
         let mut best: Option<(f64, Vec3, Vec3)> = None;
-        for (f, (n, off, _)) in self.faces.iter().enumerate() {
+        for (f, (n, off)) in self.faces.iter().enumerate() {
             let g = n.dot(p) - off;
             if best.is_some_and(|(bg, ..)| g <= bg) || !in_cone(*n) {
                 continue;
