@@ -811,7 +811,19 @@ impl Simulation {
             out.retain(|c| !(exact(c.a) || exact(c.b)));
             walls.retain(|c| !exact(c.a));
             let (xp, xw) = self.forces.exact_contacts();
-            out.extend(xp.cloned());
+            let (table, nmat) = (&self.table, self.nmat);
+            out.extend(xp.map(|c| {
+                let (i, j) = (c.a as usize, c.b as usize);
+                let props = contact::pair_props(i, j, sph, &bodies, table, nmat).unwrap_or(
+                    contact::PairProps {
+                        interaction: c.interaction,
+                        young_eff: 0.0,
+                        shear_eff: 0.0,
+                        volume: false,
+                    },
+                );
+                c.expand(sph, &bodies, props)
+            }));
             walls.extend_from_slice(xw);
             walls.sort_by_key(|c| c.key);
         }

@@ -108,7 +108,60 @@ struct Body<'s> {
     sphere: bool,
 }
 
+/// What the ellipsoid path of [`prepare`] reads of one sphere, gathered once per
+/// neighbour-list build ([`Exact::lookups`]). *Why:* through [`Exact::body`] each candidate
+/// followed owner → shape index → shape record → semi-axes, a chain of dependent loads per
+/// body that the dense beds of ellipsoids waited on; one record per sphere is one load.
+#[derive(Debug, Clone, Copy)]
+pub struct Lookup {
+    /// The particle (its orientation is `quat[owner]`).
+    owner: u32,
+    /// [`LOOK_ELLIPSOID`], [`LOOK_SPHERE`] or [`LOOK_OTHER`].
+    kind: u8,
+    /// Semi-axes (a sphere: its radius thrice), m.
+    semi_axes: Vec3,
+    /// As [`Body::cap`].
+    cap: f64,
+    /// As [`Body::size`].
+    size: f64,
+}
+
+/// An ellipsoid (exact surface, blockiness (2, 2)): turns with its particle.
+const LOOK_ELLIPSOID: u8 = 1;
+/// A sphere of a sphere particle or a clump: an ellipsoid of equal semi-axes that does not
+/// turn.
+const LOOK_SPHERE: u8 = 2;
+/// A superquadric or a polyhedron: the general path.
+const LOOK_OTHER: u8 = 0;
+
 impl<'a> Exact<'a> {
+    /// Per sphere, its [`Lookup`] (the same values [`Exact::body`] gives), into `out`.
+    pub fn lookups(&self, sph: &Spheres, out: &mut Vec<Lookup>) {
+        (0..sph.len())
+            .into_par_iter()
+            .with_min_len(4096)
+            .map(|s| {
+                let b = self.body(sph, s, Vec3::ZERO);
+                let kind = match b.surf {
+                    Surface::Smooth(sq) if sq.is_ellipsoid() && b.sphere => LOOK_SPHERE,
+                    Surface::Smooth(sq) if sq.is_ellipsoid() => LOOK_ELLIPSOID,
+                    _ => LOOK_OTHER,
+                };
+                let semi_axes = match b.surf {
+                    Surface::Smooth(sq) => sq.semi_axes,
+                    Surface::Poly(_) => Vec3::ZERO,
+                };
+                Lookup {
+                    owner: sph.owner[s],
+                    kind,
+                    semi_axes,
+                    cap: b.cap,
+                    size: b.size,
+                }
+            })
+            .collect_into_vec(out);
+    }
+
     /// The view of `shapes` for particles of the given shapes and orientations; `None` when
     /// no shape has a surface of its own (the force evaluation then takes no exact branch).
     pub fn new(shapes: &'a [ShapeInfo], shape: &'a [u32], quat: &'a [Quat]) -> Option<Exact<'a>> {
@@ -378,7 +431,7 @@ fn solve<A: Convex, B: Convex>(
 #[derive(Debug, Clone)]
 pub struct PairResult {
     /// The contact, if the bodies overlap.
-    pub contact: Option<ContactGeom>,
+    pub contact: Option<XContact>,
     /// The direction to start from next step (from i's body towards j's).
     pub dir: Vec3,
     /// When apart: the positive gap along `dir` (the bodies are separated along it until
@@ -420,7 +473,6 @@ pub fn prepare(
     i: usize,
     j: usize,
     sph: &Spheres,
-    b: &Bodies,
     ex: &Exact,
     pbox: &PeriodicBox,
     props: PairProps,
@@ -428,7 +480,59 @@ pub fn prepare(
     was_apart: bool,
     slot: usize,
     queue: &mut LaneQueue<Pending>,
+    look: &[Lookup],
 ) -> Option<PairResult> {
+    let (la, lb) = (look[i], look[j]);
+    if la.kind != LOOK_OTHER && lb.kind != LOOK_OTHER && warm.norm2() > 0.5 {
+        // Two ellipsoids (spheres included) with a warm start: the arithmetic of the general
+        // path below, on the looked-up values.
+        let d = pbox.min_image(sph.pos[i] - sph.pos[j]);
+        let ca = sph.pos[i];
+        let cb = ca - d;
+        let turn = |l: Lookup| {
+            if l.kind == LOOK_ELLIPSOID {
+                ex.quat[l.owner as usize]
+            } else {
+                Quat::IDENTITY
+            }
+        };
+        let (qa, qb) = (turn(la), turn(lb));
+        let u = warm;
+        if was_apart {
+            let ha = qa.rotate_inv(u).mul_elem(la.semi_axes).norm();
+            let hb = qb.rotate_inv(u).mul_elem(lb.semi_axes).norm();
+            let gap = -u.dot(d) - ha - hb;
+            if gap > 0.0 {
+                return Some(Apart { dir: u, gap }.result());
+            }
+        }
+        let warm = WarmPair {
+            a: Placement {
+                center: ca,
+                orientation: qa,
+                semi_axes: la.semi_axes,
+            },
+            b: Placement {
+                center: cb,
+                orientation: qb,
+                semi_axes: lb.semi_axes,
+            },
+            u0: u,
+            scale: la.cap + lb.cap,
+        };
+        queue.push(
+            &warm,
+            Pending {
+                i: i as u32,
+                j: j as u32,
+                slot: slot as u32,
+                caps: (la.cap, lb.cap),
+                size: la.size.min(lb.size),
+                props,
+            },
+        );
+        return None;
+    }
     let d = pbox.min_image(sph.pos[i] - sph.pos[j]);
     let ca = sph.pos[i];
     let cb = ca - d;
@@ -506,7 +610,6 @@ pub fn prepare(
                 ba.size.min(bb.size),
                 props,
                 sph,
-                b,
             );
             if let Some((v, area, dir)) = volume {
                 r.dir = dir;
@@ -578,15 +681,14 @@ pub fn finish(
     e: usize,
     w: &Warm,
     sph: &Spheres,
-    b: &Bodies,
-    out: &mut Vec<ContactGeom>,
+    out: &mut Vec<XContact>,
 ) -> Next {
     let p = &queue.tags()[e];
     let (dir, gap) = match *w {
         Warm::Apart(gap) => (queue.u0(e), gap),
         Warm::Found(ref c) if c.distance >= 0.0 => (c.normal, c.distance),
         Warm::Found(ref c) => {
-            out.push(contact_geom(
+            out.push(pair_record(
                 p.i as usize,
                 p.j as usize,
                 queue.centres(e),
@@ -595,7 +697,6 @@ pub fn finish(
                 p.size,
                 p.props,
                 sph,
-                b,
             ));
             (c.normal, 0.0)
         }
@@ -603,7 +704,7 @@ pub fn finish(
     Next { dir, gap }
 }
 
-/// The pair result of the overlapping pair `i`, `j` (see [`contact_geom`]).
+/// The pair result of the overlapping pair `i`, `j` (see [`pair_record`]).
 #[allow(clippy::too_many_arguments)]
 #[inline]
 fn contact_record(
@@ -615,20 +716,19 @@ fn contact_record(
     size: f64,
     props: PairProps,
     sph: &Spheres,
-    b: &Bodies,
 ) -> PairResult {
     PairResult {
-        contact: Some(contact_geom(i, j, centres, c, caps, size, props, sph, b)),
+        contact: Some(pair_record(i, j, centres, c, caps, size, props, sph)),
         dir: c.normal,
         gap: 0.0,
     }
 }
 
-/// The contact record of the overlapping pair `i`, `j` centred at `centres` with geometry
-/// `c`, radii of curvature capped at `caps`.
+/// The record of the overlapping pair `i`, `j` centred at `centres` with geometry `c`,
+/// radii of curvature capped at `caps`.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn contact_geom(
+fn pair_record(
     i: usize,
     j: usize,
     centres: (Vec3, Vec3),
@@ -637,40 +737,123 @@ fn contact_geom(
     size: f64,
     props: PairProps,
     sph: &Spheres,
-    b: &Bodies,
-) -> ContactGeom {
+) -> XContact {
     let (ca, cb) = centres;
-    let n = -c.normal;
     let overlap = -c.distance;
-    let (pi, pj) = (sph.owner[i] as usize, sph.owner[j] as usize);
-    let lever_a = c.point - (ca - sph.offset[i]);
-    let lever_b = c.point - (cb - sph.offset[j]);
-    let (vel, omega) = (b.vel, b.omega);
-    let v_rel = vel[pi] + omega[pi].cross(lever_a) - vel[pj] - omega[pj].cross(lever_b);
-    let vn = v_rel.dot(n);
     let ra = c.radius_a.min(caps.0);
     let rb = c.radius_b.min(caps.1);
-    let (mi, mj) = (b.mass[pi], b.mass[pj]);
-    ContactGeom {
-        key: pair_key(i as u32, j as u32),
+    XContact {
         a: i as u32,
         b: j as u32,
-        wall: false,
         interaction: props.interaction,
         overlap,
-        overlap_rate: -vn,
-        normal: n,
-        tangential_velocity: v_rel - n * vn,
-        relative_angular_velocity: omega[pi] - omega[pj],
+        normal: -c.normal,
+        lever_a: c.point - (ca - sph.offset[i]),
+        lever_b: c.point - (cb - sph.offset[j]),
         reduced_radius: ra * rb / (ra + rb),
-        reduced_mass: mi * mj / (mi + mj),
-        young_eff: props.young_eff,
-        shear_eff: props.shear_eff,
-        lever_a,
-        lever_b,
         ratio: overlap / size,
         overlap_volume: 0.0,
         contact_area: 0.0,
+    }
+}
+
+/// A pair contact with an exact body as the narrow phase leaves it for the laws: its
+/// geometry (128 bytes). The kinematics follow from the bodies' velocities where the record
+/// is read ([`XContact::kinematics`]). *Why not the whole [`ContactGeom`]:* a dense bed of
+/// ellipsoids writes and reads back one record per contact and step, more than the cache
+/// holds; at 232 bytes each that traffic was a tenth of the step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct XContact {
+    /// Sphere index of body i.
+    pub a: u32,
+    /// Sphere index of body j.
+    pub b: u32,
+    /// The interaction (and law) index.
+    pub interaction: u32,
+    /// Overlap depth, m.
+    pub overlap: f64,
+    /// Unit normal from j towards i.
+    pub normal: Vec3,
+    /// Contact point relative to i's particle centre, m.
+    pub lever_a: Vec3,
+    /// Contact point relative to j's particle centre, m.
+    pub lever_b: Vec3,
+    /// Hertz radius from the local curvatures, m.
+    pub reduced_radius: f64,
+    /// Overlap over the smaller body's size.
+    pub ratio: f64,
+    /// Overlap volume, m³ (polyhedra under a volume law; else 0).
+    pub overlap_volume: f64,
+    /// Contact area, m² (as the volume).
+    pub contact_area: f64,
+}
+
+/// The kinematic inputs of a pair contact: −δ̇, tangential relative velocity, relative
+/// angular velocity and reduced mass.
+#[derive(Debug, Clone, Copy)]
+pub struct Kinematics {
+    /// Rate of overlap, m/s.
+    pub overlap_rate: f64,
+    /// Tangential relative velocity at the contact point, m/s.
+    pub tangential_velocity: Vec3,
+    /// ω_i − ω_j, rad/s.
+    pub relative_angular_velocity: Vec3,
+    /// m_i m_j / (m_i + m_j), kg.
+    pub reduced_mass: f64,
+}
+
+impl XContact {
+    /// History key (see [`pair_key`]).
+    #[inline]
+    pub fn key(&self) -> u64 {
+        pair_key(self.a, self.b)
+    }
+
+    /// The kinematics of the contact for the bodies' velocities `b`.
+    #[inline(always)]
+    pub fn kinematics(&self, sph: &Spheres, b: &Bodies) -> Kinematics {
+        let (pi, pj) = (
+            sph.owner[self.a as usize] as usize,
+            sph.owner[self.b as usize] as usize,
+        );
+        let (vel, omega) = (b.vel, b.omega);
+        let n = self.normal;
+        let v_rel =
+            vel[pi] + omega[pi].cross(self.lever_a) - vel[pj] - omega[pj].cross(self.lever_b);
+        let vn = v_rel.dot(n);
+        let (mi, mj) = (b.mass[pi], b.mass[pj]);
+        Kinematics {
+            overlap_rate: -vn,
+            tangential_velocity: v_rel - n * vn,
+            relative_angular_velocity: omega[pi] - omega[pj],
+            reduced_mass: mi * mj / (mi + mj),
+        }
+    }
+
+    /// The whole record, with the kinematics of `b` and the pair's material data `props`.
+    pub fn expand(&self, sph: &Spheres, b: &Bodies, props: PairProps) -> ContactGeom {
+        let k = self.kinematics(sph, b);
+        ContactGeom {
+            key: self.key(),
+            a: self.a,
+            b: self.b,
+            wall: false,
+            interaction: self.interaction,
+            overlap: self.overlap,
+            overlap_rate: k.overlap_rate,
+            normal: self.normal,
+            tangential_velocity: k.tangential_velocity,
+            relative_angular_velocity: k.relative_angular_velocity,
+            reduced_radius: self.reduced_radius,
+            reduced_mass: k.reduced_mass,
+            young_eff: props.young_eff,
+            shear_eff: props.shear_eff,
+            lever_a: self.lever_a,
+            lever_b: self.lever_b,
+            ratio: self.ratio,
+            overlap_volume: self.overlap_volume,
+            contact_area: self.contact_area,
+        }
     }
 }
 

@@ -34,7 +34,7 @@ use crate::contact::{
     pair_props, pair_touch, sphere_wall_hits, wall_geom, Bodies, ContactGeom, ContactSet,
     PairProps, CHUNK,
 };
-use crate::exact::{Exact, Pending, Travel};
+use crate::exact::{Exact, Pending, Travel, XContact};
 use crate::geometry::ellipsoid_lanes::{LaneQueue, Warm, PAIR_LANES};
 use crate::grid::{NeighborList, PeriodicBox};
 use crate::law::{ContactLaw, CONTACT_INPUT_COLUMNS, CONTACT_OUTPUT_COLUMNS};
@@ -247,14 +247,14 @@ struct Found<'a> {
 /// The exact pair contacts, read in place from the blocks that found them.
 #[derive(Debug, Clone, Copy)]
 struct XPairs<'a> {
-    blocks: &'a [Vec<ContactGeom>],
+    blocks: &'a [Vec<XContact>],
     /// `blocks.len() + 1` prefix counts (empty when there are no blocks).
     start: &'a [u32],
 }
 
 impl<'a> XPairs<'a> {
     /// The pair contacts of blocks `xgeom` with prefix counts `xstart` (see [`Forces`]).
-    fn of(xgeom: &'a [Vec<ContactGeom>], xstart: &'a [u32]) -> XPairs<'a> {
+    fn of(xgeom: &'a [Vec<XContact>], xstart: &'a [u32]) -> XPairs<'a> {
         XPairs {
             blocks: &xgeom[..xstart.len().saturating_sub(1)],
             start: xstart,
@@ -267,7 +267,7 @@ impl<'a> XPairs<'a> {
 
     /// Contact `x`; `cursor` (a block index) makes a walk in ascending order constant time.
     #[inline]
-    fn get(&self, x: usize, cursor: &mut usize) -> &'a ContactGeom {
+    fn get(&self, x: usize, cursor: &mut usize) -> &'a XContact {
         let x = x as u32;
         let mut k = *cursor;
         if k >= self.blocks.len() || x < self.start[k] {
@@ -280,7 +280,7 @@ impl<'a> XPairs<'a> {
         &self.blocks[k][(x - self.start[k]) as usize]
     }
 
-    fn iter(&self) -> impl Iterator<Item = &'a ContactGeom> {
+    fn iter(&self) -> impl Iterator<Item = &'a XContact> {
         self.blocks.iter().flatten()
     }
 }
@@ -297,9 +297,13 @@ pub struct Forces {
     xcand: Vec<u32>,
     /// Per sphere, whether it stands for a surface of its own (this evaluation's).
     exact_sphere: Vec<bool>,
+    /// Per sphere, what the exact narrow phase's ellipsoid path reads of it, and the
+    /// neighbour-list build it was gathered at (sphere indices change only with a build).
+    lookup: Vec<crate::exact::Lookup>,
+    lookup_build: Option<u64>,
     /// Per block of [`EXACT_BLOCK`] candidates, its contacts (reused buffers; the first
     /// `xstart.len() - 1` are this evaluation's), in list order.
-    xgeom: Vec<Vec<ContactGeom>>,
+    xgeom: Vec<Vec<XContact>>,
     /// Index of each block's first contact among all the exact pair contacts, and their
     /// number at the end (the blocks are read in place: no copy into one list).
     xstart: Vec<u32>,
@@ -339,7 +343,7 @@ pub struct Forces {
 impl Forces {
     /// The contacts of exact bodies found by the last evaluation: pairs (in list order),
     /// then wall contacts (by wall, then sphere).
-    pub fn exact_contacts(&self) -> (impl Iterator<Item = &ContactGeom>, &[ContactGeom]) {
+    pub fn exact_contacts(&self) -> (impl Iterator<Item = &XContact>, &[ContactGeom]) {
         (self.xpairs().iter(), &self.xwalls)
     }
 
@@ -685,6 +689,11 @@ impl Forces {
         let (b, table, nmat) = (&world.bodies, world.table, world.nmat);
         // One material: every pair's properties, without two lookups per pair.
         let one_material = (nmat == 1).then(|| table.first().copied().flatten());
+        if self.lookup_build != Some(world.nlist.builds) || self.lookup.len() != sph.len() {
+            ex.lookups(sph, &mut self.lookup);
+            self.lookup_build = Some(world.nlist.builds);
+        }
+        let look = &self.lookup;
         let travel = &self.travel;
         // Only the contacts are collected (in candidate order): most candidates are apart,
         // and a slot per candidate would copy a contact record's worth of bytes for each.
@@ -750,11 +759,11 @@ impl Forces {
                 let mut flush = |queue: &mut LaneQueue<Pending>,
                                  dirs: &mut [Vec3],
                                  budgets: &mut [f64],
-                                 out: &mut Vec<ContactGeom>| {
+                                 out: &mut Vec<XContact>| {
                     queue.solve(crate::exact::NEWTON_TOL, &mut found);
                     for (e, w) in found.iter().enumerate() {
                         let p = &queue.tags()[e];
-                        let r = crate::exact::finish(queue, e, w, sph, b, out);
+                        let r = crate::exact::finish(queue, e, w, sph, out);
                         note(r, p.pair(), dirs, budgets, p.slot as usize);
                     }
                     queue.clear();
@@ -781,7 +790,7 @@ impl Forces {
                     let was_apart = budgets[k] > 0.0 || !budgets_valid;
                     let dir = dirs[k];
                     match crate::exact::prepare(
-                        i, j, sph, b, ex, pbox, props, dir, was_apart, k, &mut queue,
+                        i, j, sph, ex, pbox, props, dir, was_apart, k, &mut queue, look,
                     ) {
                         None => {
                             if queue.is_full() {
@@ -1239,11 +1248,53 @@ unsafe fn chunk(
     for o in np..len {
         let t = base + o;
         let g = gi(o);
+        if g < npairs {
+            // An exact pair: its geometry, with the kinematics and material data formed
+            // here as for spheres (`XContact::expand` is the same arithmetic).
+            let x = found.xpairs.get(g - nsph, &mut xcursor);
+            let (i, j) = (x.a as usize, x.b as usize);
+            let k = x.kinematics(sph, b);
+            let props = match uniform {
+                Some(p) => p,
+                None => pair_props(i, j, sph, b, world.table, world.nmat).unwrap_or(fallback),
+            };
+            let vals: [f64; CONTACT_INPUT_COLUMNS] = [
+                x.overlap,
+                k.overlap_rate,
+                x.normal.x,
+                x.normal.y,
+                x.normal.z,
+                k.tangential_velocity.x,
+                k.tangential_velocity.y,
+                k.tangential_velocity.z,
+                k.relative_angular_velocity.x,
+                k.relative_angular_velocity.y,
+                k.relative_angular_velocity.z,
+                x.reduced_radius,
+                k.reduced_mass,
+                props.young_eff,
+                props.shear_eff,
+                world.dt,
+                x.overlap_volume,
+                x.contact_area,
+            ];
+            for (cl, v) in vals.iter().enumerate() {
+                unsafe { *at(cl, o) = *v };
+            }
+            put(wk::LEVER_A, o, x.lever_a);
+            put(wk::LEVER_B, o, x.lever_b);
+            // SAFETY: t < n, this chunk's own key and record.
+            unsafe {
+                *keys.ptr().add(t) = x.key();
+            }
+            s.pi[o] = sph.owner[i];
+            s.pj[o] = sph.owner[j];
+            max_ratio = max_ratio.max(x.ratio);
+            continue;
+        }
         // By reference where the record exists already (no copy of it).
         let owned;
-        let geom: &ContactGeom = if g < npairs {
-            found.xpairs.get(g - nsph, &mut xcursor)
-        } else {
+        let geom: &ContactGeom = {
             let wc = &found.walls[g - npairs];
             let w = wc.w as usize;
             if wc.exact != NOT_EXACT {
