@@ -768,15 +768,24 @@ impl Forces {
                     }
                     queue.clear();
                 };
+                // Apart last time by more than the bodies have moved since: apart along the
+                // same direction now (the direction and budget carry over). The candidates
+                // left are listed first, without a branch: which ones are is unpredictable,
+                // and a branch per candidate stalled the loads of the pairs tested.
+                let mut todo = [0u16; EXACT_BLOCK];
+                let mut m = 0;
                 for (k, &q) in cand.iter().enumerate() {
                     let (i, j) = pairs[q as usize];
+                    let skip = (budgets[k] > 0.0)
+                        & travel.still_apart(i as usize, j as usize, budgets[k]);
+                    todo[m] = k as u16;
+                    m += !skip as usize;
+                }
+                skips += (cand.len() - m) as u64;
+                for &k in &todo[..m] {
+                    let k = k as usize;
+                    let (i, j) = pairs[cand[k] as usize];
                     let (i, j) = (i as usize, j as usize);
-                    // Apart last time by more than the bodies have moved since: apart along
-                    // the same direction now (the direction and budget carry over).
-                    if budgets[k] > 0.0 && travel.still_apart(i, j, budgets[k]) {
-                        skips += 1;
-                        continue;
-                    }
                     let props = match one_material {
                         Some(p) => p,
                         None => pair_props(i, j, sph, b, table, nmat),
