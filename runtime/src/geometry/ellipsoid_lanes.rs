@@ -334,6 +334,12 @@ impl E {
     #[inline(always)]
     fn gaussian_radius(&self, d: Vf, p: Vf) -> Lf {
         let (t1, t2) = basis(d);
+        self.gaussian_radius_in(d, p, t1, t2)
+    }
+
+    /// [`E::gaussian_radius`] with the tangent basis at `d` given.
+    #[inline(always)]
+    fn gaussian_radius_in(&self, d: Vf, p: Vf, t1: Vf, t2: Vf) -> Lf {
         let (a, b, c) = self.tangent_radius(d, p, t1, t2);
         a.mul(c).sub(b.mul(b)).max(Lf::splat(0.0)).sqrt()
     }
@@ -417,6 +423,10 @@ fn lanes_body<T>(queue: &LaneQueue<T>, tol: f64, out: &mut Vec<Warm>) {
     let mut active = apart.not();
     let mut scalar = Bf::splat(false);
     let mut iterations = [0u32; PAIR_LANES];
+    // The tangent basis and gradient at `u`: a pass takes them from the one before, which
+    // formed them at the direction it accepted (the same operations on the same values).
+    let (mut t1, mut t2) = basis(u);
+    let (mut g1, mut g2, mut gnorm2) = gradient(t1, t2, wa, wb);
     for _ in 0..LANE_ITERATIONS {
         if !active.any() {
             break;
@@ -424,8 +434,6 @@ fn lanes_body<T>(queue: &LaneQueue<T>, tol: f64, out: &mut Vec<Warm>) {
         for (it, &on) in iterations.iter_mut().zip(&active.0) {
             *it += on as u32;
         }
-        let (t1, t2) = basis(u);
-        let (g1, g2, gnorm2) = gradient(t1, t2, wa, wb);
         active = active.and(gnorm2.le(tol_s2).not());
         // Warm starts mostly converge together on the second pass: it then ends here,
         // without the curvatures and the trial step nobody takes.
@@ -450,7 +458,7 @@ fn lanes_body<T>(queue: &LaneQueue<T>, tol: f64, out: &mut Vec<Warm>) {
         let un = un.mul_l(k(1.0).div(un.norm()));
         let (gn, na, nb) = gap(&a, &b, un);
         let (s1, s2) = basis(un);
-        let (_, _, nnorm2) = gradient(s1, s2, na, nb);
+        let (n1, n2, nnorm2) = gradient(s1, s2, na, nb);
         let flat = gn.ge(g.sub(flat_tol)).and(gnorm2.gt(nnorm2));
         let accept = gn.gt(g).or(flat);
         scalar = scalar.or(active.and(accept.not()));
@@ -459,10 +467,16 @@ fn lanes_body<T>(queue: &LaneQueue<T>, tol: f64, out: &mut Vec<Warm>) {
         g = active.select(gn, g);
         wa = active.select_v(na, wa);
         wb = active.select_v(nb, wb);
+        t1 = active.select_v(s1, t1);
+        t2 = active.select_v(s2, t2);
+        g1 = active.select(n1, g1);
+        g2 = active.select(n2, g2);
+        gnorm2 = active.select(nnorm2, gnorm2);
     }
     // Lanes still going after the passes the lanes take.
     scalar = scalar.or(active);
-    let ra = a.gaussian_radius(u, wa);
+    // (t1, t2) is the basis at `u` for every lane whose result the lanes keep.
+    let ra = a.gaussian_radius_in(u, wa, t1, t2);
     let rb = b.gaussian_radius(u.neg(), wb);
     let point = wa.add(wb).mul_s(0.5);
     for (e, &passes) in iterations.iter().enumerate().take(n) {
