@@ -613,13 +613,19 @@ impl Forces {
         let periodic = pbox.periodic.iter().any(|&p| p);
         let all_interact = table.iter().all(Option::is_some);
         // Which spheres stand for a surface, looked up once per sphere rather than twice per
-        // pair (and kept for the exact narrow phase's travel bounds).
-        self.exact_sphere.clear();
-        (0..sph.len())
-            .into_par_iter()
-            .with_min_len(4096)
-            .map(|s| ex.is_exact(sph, s))
-            .collect_into_vec(&mut self.exact_sphere);
+        // pair (and kept for the exact narrow phase's travel bounds), with what the narrow
+        // phase reads of each: once per neighbour-list build, as sphere indices and shapes
+        // change only with one.
+        if self.lookup_build != Some(world.nlist.builds) || self.lookup.len() != sph.len() {
+            ex.lookups(sph, &mut self.lookup);
+            self.exact_sphere.clear();
+            (0..sph.len())
+                .into_par_iter()
+                .with_min_len(4096)
+                .map(|s| ex.is_exact(sph, s))
+                .collect_into_vec(&mut self.exact_sphere);
+            self.lookup_build = Some(world.nlist.builds);
+        }
         let exact = &self.exact_sphere;
         self.blocks
             .par_iter_mut()
@@ -689,10 +695,7 @@ impl Forces {
         let (b, table, nmat) = (&world.bodies, world.table, world.nmat);
         // One material: every pair's properties, without two lookups per pair.
         let one_material = (nmat == 1).then(|| table.first().copied().flatten());
-        if self.lookup_build != Some(world.nlist.builds) || self.lookup.len() != sph.len() {
-            ex.lookups(sph, &mut self.lookup);
-            self.lookup_build = Some(world.nlist.builds);
-        }
+        // Gathered by the overlap pass of this evaluation.
         let look = &self.lookup;
         let travel = &self.travel;
         // Only the contacts are collected (in candidate order): most candidates are apart,
@@ -776,8 +779,8 @@ impl Forces {
                 let mut m = 0;
                 for (k, &q) in cand.iter().enumerate() {
                     let (i, j) = pairs[q as usize];
-                    let skip = (budgets[k] > 0.0)
-                        & travel.still_apart(i as usize, j as usize, budgets[k]);
+                    let skip =
+                        (budgets[k] > 0.0) & travel.still_apart(i as usize, j as usize, budgets[k]);
                     todo[m] = k as u16;
                     m += !skip as usize;
                 }
