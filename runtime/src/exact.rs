@@ -109,7 +109,7 @@ struct Body<'s> {
 }
 
 /// What the ellipsoid path of [`prepare`] reads of one sphere, gathered once per
-/// neighbour-list build ([`Exact::lookups`]). *Why:* through [`Exact::body`] each candidate
+/// neighbour-list build ([`Exact::lookups`]). *Why:* through `Exact::body` each candidate
 /// followed owner → shape index → shape record → semi-axes, a chain of dependent loads per
 /// body that the dense beds of ellipsoids waited on; one record per sphere is one load.
 #[derive(Debug, Clone, Copy)]
