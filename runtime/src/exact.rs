@@ -135,7 +135,7 @@ const LOOK_SPHERE: u8 = 2;
 const LOOK_OTHER: u8 = 0;
 
 impl<'a> Exact<'a> {
-    /// Per sphere, its [`Lookup`] (the same values [`Exact::body`] gives), into `out`.
+    /// Per sphere, its [`Lookup`] (the same values `Exact::body` gives), into `out`.
     pub fn lookups(&self, sph: &Spheres, out: &mut Vec<Lookup>) {
         (0..sph.len())
             .into_par_iter()
