@@ -801,3 +801,72 @@ fn obstacle_energy_error(dt: f64) -> f64 {
     );
     rel(sim.mechanical_energy(), e0)
 }
+
+/// The contact record of an exact pair carries the kinematics at the contact point: two
+/// spheroids meet tip to tip along x, particle 0 moving (v, w, 0) and spinning at s about z,
+/// particle 1 moving (−v, 0, 0). At the first step in contact the force has acted for less
+/// than a step, so rigid-body kinematics give, with the normal n = (−1, 0, 0) from 1 towards
+/// 0 and the contact point at 0's tip, lever (a, 0, 0): overlap rate 2v, tangential velocity
+/// (0, w + s·a, 0) (the tip's velocity ω × lever adds to w), relative spin (0, 0, s) and
+/// reduced mass m/2. Tolerance 1e-3 of the speeds: the velocity change of that step and the
+/// tip's turn by s·t before contact, both below 1e-4 here; the normal to 1e-4, as the tips
+/// slide apart sideways by w·t before they meet, which tilts the normal by about
+/// w·t/(2b²/a) = 3e-5; 1e-12 for the reduced mass (two roundings).
+#[test]
+fn exact_pair_records_carry_the_contact_kinematics() {
+    let (a, b, young) = (2e-3, 1e-3, 48e9);
+    let (v, w, s) = (0.2, 0.05, 10.0);
+    let sc = scene_of(vec![ellipsoid(a, b, b), ellipsoid(a, b, b)], young, 0.05);
+    let m = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * a * b * b;
+    let dt = 1e-7;
+    let mut sim = Simulation::new(
+        &sc,
+        vec![hertz_mindlin(1.0, 0.0)],
+        dt,
+        std::path::Path::new("."),
+    )
+    .expect("simulation");
+    let gap = 4.0 * v * dt;
+    sim.set_particle_state(
+        0,
+        Vec3::new(-a - gap, 0.0, 0.0),
+        Vec3::new(v, w, 0.0),
+        Vec3::new(0.0, 0.0, s),
+    )
+    .expect("state");
+    sim.set_particle_state(
+        1,
+        Vec3::new(a + gap, 0.0, 0.0),
+        Vec3::new(-v, 0.0, 0.0),
+        Vec3::ZERO,
+    )
+    .expect("state");
+    let mut record = None;
+    for _ in 0..100 {
+        sim.step().expect("step");
+        if let Some(c) = sim.contacts().first() {
+            record = Some(*c);
+            break;
+        }
+    }
+    let c = record.expect("the spheroids met");
+    let (estar, _) = effective_moduli(young, 0.3, young, 0.3);
+    assert!(
+        (c.normal - Vec3::new(-1.0, 0.0, 0.0)).norm() < 1e-4,
+        "{c:?}"
+    );
+    assert!(rel(c.overlap_rate, 2.0 * v) < 1e-3, "{c:?}");
+    let vt = Vec3::new(0.0, w + s * a, 0.0);
+    assert!(
+        (c.tangential_velocity - vt).norm() < 1e-3 * vt.norm(),
+        "{c:?}"
+    );
+    assert!((c.relative_angular_velocity - Vec3::new(0.0, 0.0, s)).norm() < 1e-3 * s);
+    assert!(rel(c.reduced_mass, m / 2.0) < 1e-12, "{c:?}");
+    assert!(rel(c.young_eff, estar) < 1e-12, "{c:?}");
+    assert!(
+        (c.lever_a - Vec3::new(a, 0.0, 0.0)).norm() < 1e-3 * a,
+        "{c:?}"
+    );
+    assert!(c.ratio > 0.0 && c.ratio < 1e-3, "{c:?}");
+}
