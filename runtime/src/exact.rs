@@ -484,8 +484,10 @@ pub fn prepare(
 ) -> Option<PairResult> {
     let (la, lb) = (look[i], look[j]);
     if la.kind != LOOK_OTHER && lb.kind != LOOK_OTHER && warm.norm2() > 0.5 {
-        // Two ellipsoids (spheres included) with a warm start: the arithmetic of the general
-        // path below, on the looked-up values.
+        // Two ellipsoids (spheres included) with a warm start. Most candidates are apart and
+        // stay apart along last step's direction; for two ellipsoids that test needs no shape
+        // matrices: the support function is h(u) = c·u + |A Rᵀ u|. The others go to the
+        // lanes' Newton ascent.
         let d = pbox.min_image(sph.pos[i] - sph.pos[j]);
         let ca = sph.pos[i];
         let cb = ca - d;
@@ -547,47 +549,6 @@ pub fn prepare(
             Vec3::new(0.0, 0.0, 1.0)
         }
     });
-    // Most candidates are apart and stay apart along last step's direction. For two
-    // ellipsoids (spheres included) that test needs no shape matrices: the support function
-    // is h(u) = c·u + |A Rᵀ u|.
-    if let (Some(u), Surface::Smooth(sa), Surface::Smooth(sb)) = (warm, ba.surf, bb.surf) {
-        if sa.is_ellipsoid() && sb.is_ellipsoid() {
-            if was_apart {
-                let ha = ba.orientation.rotate_inv(u).mul_elem(sa.semi_axes).norm();
-                let hb = bb.orientation.rotate_inv(u).mul_elem(sb.semi_axes).norm();
-                let gap = -u.dot(d) - ha - hb;
-                if gap > 0.0 {
-                    return Some(Apart { dir: u, gap }.result());
-                }
-            }
-            let warm = WarmPair {
-                a: Placement {
-                    center: ca,
-                    orientation: ba.orientation,
-                    semi_axes: sa.semi_axes,
-                },
-                b: Placement {
-                    center: cb,
-                    orientation: bb.orientation,
-                    semi_axes: sb.semi_axes,
-                },
-                u0: u,
-                scale: ba.cap + bb.cap,
-            };
-            queue.push(
-                &warm,
-                Pending {
-                    i: i as u32,
-                    j: j as u32,
-                    slot: slot as u32,
-                    caps: (ba.cap, bb.cap),
-                    size: ba.size.min(bb.size),
-                    props,
-                },
-            );
-            return None;
-        }
-    }
     let found = match (ba.surf, bb.surf) {
         (Surface::Smooth(sa), Surface::Smooth(sb)) => {
             smooth_pair(&ba, &sa, &bb, &sb, u0, warm.is_some())

@@ -24,9 +24,15 @@ struct Impact {
     omega_out: f64,
 }
 
-/// Particle 0 at −x moving +v, particle 1 at +x moving −v, tips `reach0`/`reach1` from the
-/// centres along x; steps until the contact is over.
-fn head_on(sc: &Scene, dt: f64, reach: [f64; 2], v: f64) -> Impact {
+/// Particle 0 at −x moving +v (plus `side`, spinning at `spin`), particle 1 at +x moving −v,
+/// tips `reach0`/`reach1` from the centres along x, four steps' travel apart.
+fn approaching(
+    sc: &Scene,
+    dt: f64,
+    reach: [f64; 2],
+    v: f64,
+    (side, spin): (Vec3, Vec3),
+) -> Simulation {
     let mut sim = Simulation::new(
         sc,
         vec![hertz_mindlin(1.0, 0.0)],
@@ -38,8 +44,8 @@ fn head_on(sc: &Scene, dt: f64, reach: [f64; 2], v: f64) -> Impact {
     sim.set_particle_state(
         0,
         Vec3::new(-reach[0] - gap, 0.0, 0.0),
-        Vec3::new(v, 0.0, 0.0),
-        Vec3::ZERO,
+        Vec3::new(v, 0.0, 0.0) + side,
+        spin,
     )
     .expect("state");
     sim.set_particle_state(
@@ -49,6 +55,12 @@ fn head_on(sc: &Scene, dt: f64, reach: [f64; 2], v: f64) -> Impact {
         Vec3::ZERO,
     )
     .expect("state");
+    sim
+}
+
+/// [`approaching`] head on; steps until the contact is over.
+fn head_on(sc: &Scene, dt: f64, reach: [f64; 2], v: f64) -> Impact {
+    let mut sim = approaching(sc, dt, reach, v, (Vec3::ZERO, Vec3::ZERO));
     let (mut steps_in, mut dmax, mut started) = (0usize, 0.0f64, false);
     for _ in 0..200_000 {
         sim.step().expect("step");
@@ -818,29 +830,8 @@ fn exact_pair_records_carry_the_contact_kinematics() {
     let (v, w, s) = (0.2, 0.05, 10.0);
     let sc = scene_of(vec![ellipsoid(a, b, b), ellipsoid(a, b, b)], young, 0.05);
     let m = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * a * b * b;
-    let dt = 1e-7;
-    let mut sim = Simulation::new(
-        &sc,
-        vec![hertz_mindlin(1.0, 0.0)],
-        dt,
-        std::path::Path::new("."),
-    )
-    .expect("simulation");
-    let gap = 4.0 * v * dt;
-    sim.set_particle_state(
-        0,
-        Vec3::new(-a - gap, 0.0, 0.0),
-        Vec3::new(v, w, 0.0),
-        Vec3::new(0.0, 0.0, s),
-    )
-    .expect("state");
-    sim.set_particle_state(
-        1,
-        Vec3::new(a + gap, 0.0, 0.0),
-        Vec3::new(-v, 0.0, 0.0),
-        Vec3::ZERO,
-    )
-    .expect("state");
+    let side_and_spin = (Vec3::new(0.0, w, 0.0), Vec3::new(0.0, 0.0, s));
+    let mut sim = approaching(&sc, 1e-7, [a, a], v, side_and_spin);
     let mut record = None;
     for _ in 0..100 {
         sim.step().expect("step");
