@@ -792,6 +792,7 @@ impl XContact {
     }
 
     /// The whole record, with the kinematics of `b` and the pair's material data `props`.
+    #[inline]
     pub fn expand(&self, sph: &Spheres, b: &Bodies, props: PairProps) -> ContactGeom {
         let k = self.kinematics(sph, b);
         ContactGeom {

@@ -1260,53 +1260,19 @@ unsafe fn chunk(
     for o in np..len {
         let t = base + o;
         let g = gi(o);
-        if g < npairs {
-            // An exact pair: its geometry, with the kinematics and material data formed
-            // here as for spheres (`XContact::expand` is the same arithmetic).
+        // By reference where the record exists already (no copy of it); an exact pair's
+        // geometry with its kinematics and material data formed here, as for spheres.
+        let owned;
+        let geom: &ContactGeom = if g < npairs {
             let x = found.xpairs.get(g - nsph, &mut xcursor);
-            let (i, j) = (x.a as usize, x.b as usize);
-            let k = x.kinematics(sph, b);
             let props = match uniform {
                 Some(p) => p,
-                None => pair_props(i, j, sph, b, world.table, world.nmat).unwrap_or(fallback),
+                None => pair_props(x.a as usize, x.b as usize, sph, b, world.table, world.nmat)
+                    .unwrap_or(fallback),
             };
-            let vals: [f64; CONTACT_INPUT_COLUMNS] = [
-                x.overlap,
-                k.overlap_rate,
-                x.normal.x,
-                x.normal.y,
-                x.normal.z,
-                k.tangential_velocity.x,
-                k.tangential_velocity.y,
-                k.tangential_velocity.z,
-                k.relative_angular_velocity.x,
-                k.relative_angular_velocity.y,
-                k.relative_angular_velocity.z,
-                x.reduced_radius,
-                k.reduced_mass,
-                props.young_eff,
-                props.shear_eff,
-                world.dt,
-                x.overlap_volume,
-                x.contact_area,
-            ];
-            for (cl, v) in vals.iter().enumerate() {
-                unsafe { *at(cl, o) = *v };
-            }
-            put(wk::LEVER_A, o, x.lever_a);
-            put(wk::LEVER_B, o, x.lever_b);
-            // SAFETY: t < n, this chunk's own key and record.
-            unsafe {
-                *keys.ptr().add(t) = x.key();
-            }
-            s.pi[o] = sph.owner[i];
-            s.pj[o] = sph.owner[j];
-            max_ratio = max_ratio.max(x.ratio);
-            continue;
-        }
-        // By reference where the record exists already (no copy of it).
-        let owned;
-        let geom: &ContactGeom = {
+            owned = x.expand(sph, b, props);
+            &owned
+        } else {
             let wc = &found.walls[g - npairs];
             let w = wc.w as usize;
             if wc.exact != NOT_EXACT {
