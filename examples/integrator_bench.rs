@@ -80,8 +80,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             kick_drift_plain(
                 &mut a,
                 g,
-                h,
-                dt,
+                (h, dt, false),
                 PlainSpheres {
                     pos: &mut sa,
                     reference: &reference,
@@ -142,7 +141,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ("symmetric tops", Vec3::new(2e-12, 5e-12, 5e-12)),
         ] {
         let (mut a, mut b) = (bodies(aniso, false, moments), bodies(aniso, false, moments));
-        let lanes = best(aniso, || kick_drift(&mut a, g, h, dt));
+        let lanes = best(aniso, || kick_drift(&mut a, g, h, dt, false));
         let scalar = best(aniso, || {
             for k in 0..b.len() {
                 b.vel[k] += (b.force[k] / b.mass[k] + g) * h;

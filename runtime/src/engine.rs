@@ -292,6 +292,9 @@ pub struct Simulation {
     snap_vel: Vec<Vec3>,
     snap_omega: Vec<Vec3>,
     snap_valid: bool,
+    /// Whether the closing half kick of the last step is still to be applied (see
+    /// [`Simulation::settle_kick`]): a run defers it into the next step's kick and drift.
+    kick_pending: bool,
     wall_force: Vec<Vec3>,
     max_ratio_seen: f64,
     pours: Vec<Pour>,
@@ -527,6 +530,7 @@ impl Simulation {
             snap_vel: Vec::new(),
             snap_omega: Vec::new(),
             snap_valid: false,
+            kick_pending: false,
             max_ratio_seen: 0.0,
             pours: Vec::new(),
             sources: Vec::new(),
@@ -683,6 +687,8 @@ impl Simulation {
 
     /// Appends a particle of `shape` and `material` to group `group`.
     fn push_particle(&mut self, group: usize, shape: usize, material: usize, np: NewParticle) {
+        // A new particle takes no part in the last step's closing half kick.
+        self.settle_kick();
         let info = &self.shapes[shape];
         let density = self.densities[material];
         let p = &mut self.particles;
@@ -1187,14 +1193,47 @@ impl Simulation {
 
     /// Advances the system by one time step.
     pub fn step(&mut self) -> Result<(), RuntimeError> {
+        self.advance()?;
+        self.settle_kick();
+        Ok(())
+    }
+
+    /// Applies the closing half kick of the last step if [`Simulation::advance`] left it
+    /// pending: afterwards velocities and angular velocities are those at the step's end.
+    fn settle_kick(&mut self) {
+        if !std::mem::take(&mut self.kick_pending) {
+            return;
+        }
+        // The velocities the forces were evaluated with stay available for `contacts()`.
+        integrate::kick_keep(
+            &mut self.particles,
+            self.gravity,
+            0.5 * self.dt,
+            &mut self.snap_vel,
+            &mut self.snap_omega,
+        );
+        self.snap_valid = true;
+    }
+
+    /// [`Simulation::step`] without its closing half kick, which stays pending: the next
+    /// step's kick and drift apply it first (the same additions from the same forces, so the
+    /// same bits), unless something that reads or changes the state settles it before. *Why:*
+    /// the half kick on its own was a pass over every particle's velocities, momenta, forces
+    /// and torques (3–4 % of a sphere run); folded into the next pass, the particles stream
+    /// through memory once per step. Only a run (`run_inner`) steps this way: it knows which
+    /// steps output, record or check the state, and settles the kick there.
+    fn advance(&mut self) -> Result<(), RuntimeError> {
         // Hints of an earlier step that ended in an error are stale.
         self.moved_hint = None;
         self.outside_hint = None;
         self.apply_events();
         self.pour();
         if self.forces_stale {
+            // The forces change: the pending half kick takes the old ones.
+            self.settle_kick();
             self.compute_forces(false)?;
         }
+        let pre = std::mem::take(&mut self.kick_pending);
         let h = 0.5 * self.dt;
         let periodic = self.pbox.periodic.iter().any(|&b| b);
         let n = self.spheres.len();
@@ -1212,8 +1251,7 @@ impl Simulation {
             let (moved, out) = integrate::kick_drift_plain(
                 &mut self.particles,
                 self.gravity,
-                h,
-                self.dt,
+                (h, self.dt, pre),
                 integrate::PlainSpheres {
                     pos: &mut self.spheres.pos,
                     reference: self.nlist.reference(),
@@ -1225,7 +1263,7 @@ impl Simulation {
             self.moved_hint = Some(moved);
             self.outside_hint = Some(out);
         } else {
-            integrate::kick_drift(&mut self.particles, self.gravity, h, self.dt);
+            integrate::kick_drift(&mut self.particles, self.gravity, h, self.dt, pre);
         }
         for w in &mut self.walls {
             if w.moving && w.motion.is_some() {
@@ -1247,15 +1285,10 @@ impl Simulation {
         self.steps += 1;
         self.time = self.steps as f64 * self.dt;
         self.compute_forces(true)?;
-        // The velocities the forces were evaluated with stay available for `contacts()`.
-        integrate::kick_keep(
-            &mut self.particles,
-            self.gravity,
-            h,
-            &mut self.snap_vel,
-            &mut self.snap_omega,
-        );
-        self.snap_valid = true;
+        // Until settled, the velocities are the ones the forces were evaluated with (what
+        // `contacts()` reads then); the removal of lost particles keeps each particle's force
+        // with it.
+        self.kick_pending = true;
         self.remove_lost();
         Ok(())
     }
@@ -1511,7 +1544,12 @@ impl Simulation {
             .build()
             .map_err(|e| RuntimeError::Options(format!("cannot start worker threads: {e}")))?;
         let threads = pool.current_num_threads();
-        pool.install(|| self.run_inner(opts, threads, progress))
+        pool.install(|| {
+            let out = self.run_inner(opts, threads, progress);
+            // A run that ends in an error leaves no half kick pending either.
+            self.settle_kick();
+            out
+        })
     }
 
     fn walls_view(&self) -> WallsView<'_> {
@@ -1572,6 +1610,9 @@ impl Simulation {
         force_frames: bool,
         files: &mut usize,
     ) -> Result<(), RuntimeError> {
+        if force_frames || self.outputs_due() {
+            self.settle_kick();
+        }
         let horizon = self.time + 0.5 * self.dt;
         let mut slots = self.outputs.take().unwrap_or_default();
         let mut checkpoints: Vec<PathBuf> = Vec::new();
@@ -1680,6 +1721,9 @@ impl Simulation {
             // Checked before outputs, so that a runaway or non-finite state never reaches a file;
             // the overlap every step (the force evaluation tracks it), the rest at intervals.
             let full = done.is_multiple_of(crate::monitor::CHECK_EVERY) || self.outputs_due();
+            if full {
+                self.settle_kick();
+            }
             if let Some(what) = self.monitor(full, &mut watch, &mut lost_seen) {
                 failure = Some(crate::monitor::Failure::new(what, self.steps, self.time));
                 break;
@@ -1692,12 +1736,13 @@ impl Simulation {
                 interrupted = true;
                 break;
             }
-            if let Err(e) = self.step() {
+            if let Err(e) = self.advance() {
                 failure = Some(unstable(e)?);
                 break;
             }
             done += 1;
             if done.is_multiple_of(report_every) || done == total {
+                self.settle_kick();
                 let st = self.stats();
                 progress(&Progress {
                     step: done,
@@ -1711,6 +1756,7 @@ impl Simulation {
                 });
             }
         }
+        self.settle_kick();
         if failure.is_none() {
             if let Some(what) = self.monitor(true, &mut watch, &mut lost_seen) {
                 failure = Some(crate::monitor::Failure::new(what, self.steps, self.time));
@@ -1876,6 +1922,7 @@ impl Simulation {
     /// Writes a checkpoint of the whole state to `path` (atomically: a temporary file and a
     /// rename).
     pub fn write_checkpoint(&self, path: &Path) -> Result<(), RuntimeError> {
+        debug_assert!(!self.kick_pending, "a checkpoint of a half-kicked state");
         let mut w = Writer::new();
         w.u64(self.fingerprint);
         w.f64(self.dt);
@@ -2283,6 +2330,8 @@ impl Simulation {
         self.sets = sets;
         self.contacts = contacts;
         self.contacts_live = false;
+        // The state is the checkpoint's, at the end of its step.
+        self.kick_pending = false;
         self.outputs = outputs;
         // Checked above, so this cannot fail.
         let _ = self.forces.set_warm_starts(warm_keys, warm_dirs);

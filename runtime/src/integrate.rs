@@ -237,7 +237,12 @@ fn half_angle(phi: f64) -> (f64, f64) {
 ///
 /// Groups of `ALANES` anisotropic bodies go through `aniso_lanes` (vectorised), the rest
 /// body by body; both give the same bits.
-pub fn kick_drift(p: &mut Particles, gravity: Vec3, h: f64, dt: f64) {
+///
+/// With `pre`, the closing half kick of the step before (the one [`kick_keep`] does) comes
+/// first, from the same forces: v + a h + a h and L + T h + T h as two additions each, so the
+/// same bits as the two passes. *Why:* a run defers that half kick to the next step's pass
+/// (see `Simulation::settle_kick`) and streams the particles once per step instead of twice.
+pub fn kick_drift(p: &mut Particles, gravity: Vec3, h: f64, dt: f64, pre: bool) {
     blocks(p).for_each(|(((x, v), (f, m)), ((((q, w), l), t), (inertia, iso)))| {
         let n = x.len();
         let mut k = 0;
@@ -249,6 +254,7 @@ pub fn kick_drift(p: &mut Particles, gravity: Vec3, h: f64, dt: f64) {
             if let Some(top) = top {
                 let r = k..end;
                 aniso_lanes(
+                    pre,
                     AnisoBlock {
                         x: &mut x[r.clone()],
                         v: &mut v[r.clone()],
@@ -271,8 +277,7 @@ pub fn kick_drift(p: &mut Particles, gravity: Vec3, h: f64, dt: f64) {
                         (&mut x[e], &mut v[e], f[e], m[e]),
                         (&mut q[e], &mut w[e], &mut l[e], t[e], inertia[e], iso[e]),
                         gravity,
-                        h,
-                        dt,
+                        (h, dt, pre),
                     );
                 }
             }
@@ -320,32 +325,42 @@ struct AnisoBlock<'a> {
 /// each waiting for the last); one body at a time it took about 100 ns, a fifth of an
 /// ellipsoid run. A lane whose rotation needs `sin_cos` or a full normalisation redoes it
 /// with [`free_rotation`] (what the scalar path does then), so the bits are the same.
-fn aniso_lanes(b: AnisoBlock, top: Top, gravity: Vec3, h: f64, dt: f64) {
+fn aniso_lanes(pre: bool, b: AnisoBlock, top: Top, gravity: Vec3, h: f64, dt: f64) {
     // One compiled body per kind of rotation (K = 3: the splitting; 0, 1, 2: the symmetric
     // top about that axis), so that neither carries the other's code.
+    if pre {
+        aniso_lanes_top::<true>(b, top, gravity, h, dt)
+    } else {
+        aniso_lanes_top::<false>(b, top, gravity, h, dt)
+    }
+}
+
+/// [`aniso_lanes`] with the deferred half kick first (`PRE`) or not.
+#[inline(always)]
+fn aniso_lanes_top<const PRE: bool>(b: AnisoBlock, top: Top, gravity: Vec3, h: f64, dt: f64) {
     match top {
-        Top::General => aniso_lanes_k::<3>(b, gravity, h, dt),
-        Top::Symmetric(0) => aniso_lanes_k::<0>(b, gravity, h, dt),
-        Top::Symmetric(1) => aniso_lanes_k::<1>(b, gravity, h, dt),
-        Top::Symmetric(_) => aniso_lanes_k::<2>(b, gravity, h, dt),
+        Top::General => aniso_lanes_k::<3, PRE>(b, gravity, h, dt),
+        Top::Symmetric(0) => aniso_lanes_k::<0, PRE>(b, gravity, h, dt),
+        Top::Symmetric(1) => aniso_lanes_k::<1, PRE>(b, gravity, h, dt),
+        Top::Symmetric(_) => aniso_lanes_k::<2, PRE>(b, gravity, h, dt),
     }
 }
 
 /// [`aniso_lanes`] for one kind of rotation `K`, with the instruction set of `lanes::simd`.
 #[inline(always)]
-fn aniso_lanes_k<const K: usize>(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) {
+fn aniso_lanes_k<const K: usize, const PRE: bool>(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) {
     #[cfg(target_arch = "x86_64")]
     {
         if crate::lanes::simd() == crate::lanes::Simd::Avx512 {
             // SAFETY: the CPU supports AVX-512F (`simd` checked).
-            return unsafe { aniso_lanes_avx512::<K>(b, gravity, h, dt) };
+            return unsafe { aniso_lanes_avx512::<K, PRE>(b, gravity, h, dt) };
         }
         if crate::lanes::simd() != crate::lanes::Simd::Baseline {
             // SAFETY: the CPU supports AVX (`simd` checked).
-            return unsafe { aniso_lanes_avx::<K>(b, gravity, h, dt) };
+            return unsafe { aniso_lanes_avx::<K, PRE>(b, gravity, h, dt) };
         }
     }
-    aniso_lanes_body::<K>(b, gravity, h, dt)
+    aniso_lanes_body::<K, PRE>(b, gravity, h, dt)
 }
 
 /// [`aniso_lanes_body`] compiled for AVX-512F.
@@ -354,8 +369,13 @@ fn aniso_lanes_k<const K: usize>(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) 
 /// The CPU must support AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn aniso_lanes_avx512<const K: usize>(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) {
-    aniso_lanes_body::<K>(b, gravity, h, dt)
+unsafe fn aniso_lanes_avx512<const K: usize, const PRE: bool>(
+    b: AnisoBlock,
+    gravity: Vec3,
+    h: f64,
+    dt: f64,
+) {
+    aniso_lanes_body::<K, PRE>(b, gravity, h, dt)
 }
 
 /// [`aniso_lanes_body`] compiled for AVX.
@@ -364,14 +384,24 @@ unsafe fn aniso_lanes_avx512<const K: usize>(b: AnisoBlock, gravity: Vec3, h: f6
 /// The CPU must support AVX.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
-unsafe fn aniso_lanes_avx<const K: usize>(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) {
-    aniso_lanes_body::<K>(b, gravity, h, dt)
+unsafe fn aniso_lanes_avx<const K: usize, const PRE: bool>(
+    b: AnisoBlock,
+    gravity: Vec3,
+    h: f64,
+    dt: f64,
+) {
+    aniso_lanes_body::<K, PRE>(b, gravity, h, dt)
 }
 
 /// The portable body of [`aniso_lanes`]: the bodies' fields transposed into lanes
 /// ([`lane`]), the same operations as [`kick_drift_one`] in the same order, and back.
 #[inline(always)]
-fn aniso_lanes_body<const K: usize>(b: AnisoBlock, gravity: Vec3, h: f64, dt: f64) {
+fn aniso_lanes_body<const K: usize, const PRE: bool>(
+    b: AnisoBlock,
+    gravity: Vec3,
+    h: f64,
+    dt: f64,
+) {
     use lane::{Q, V};
     let (x, v, f, m) = (
         &mut b.x[..ALANES],
@@ -383,9 +413,16 @@ fn aniso_lanes_body<const K: usize>(b: AnisoBlock, gravity: Vec3, h: f64, dt: f6
     let (t, inertia) = (&b.t[..ALANES], &b.inertia[..ALANES]);
     let g = V::splat(gravity);
     let mass = lane::L::load(|e| m[e]);
-    let vel = V::load(v).add(V::load(f).div_l(mass).add(g).mul_s(h));
+    let acc = V::load(f).div_l(mass).add(g).mul_s(h);
+    let th = V::load(t).mul_s(h);
+    let (v0, l0) = if PRE {
+        (V::load(v).add(acc), V::load(l).add(th))
+    } else {
+        (V::load(v), V::load(l))
+    };
+    let vel = v0.add(acc);
     let pos = V::load(x).add(vel.mul_s(dt));
-    let mom = V::load(l).add(V::load(t).mul_s(h));
+    let mom = l0.add(th);
     let rest = lane::at_rest(mom);
     if rest.0.iter().all(|&r| r) {
         // Every body of the group at rest in rotation (falling grains before their first
@@ -613,11 +650,12 @@ pub struct PlainSpheres<'a> {
 /// pass instead of four (kick and drift, sphere update, rebuild check, lost-particle check),
 /// with the same arithmetic, so the same bits. `s.pos` and `s.reference` have one entry per
 /// particle.
+///
+/// `pre` as for [`kick_drift`]: the deferred half kick of the step before comes first.
 pub fn kick_drift_plain(
     p: &mut Particles,
     gravity: Vec3,
-    h: f64,
-    dt: f64,
+    (h, dt, pre): (f64, f64, bool),
     s: PlainSpheres,
 ) -> (bool, bool) {
     let c = PlainConsts {
@@ -637,6 +675,7 @@ pub fn kick_drift_plain(
         .map(
             |((((x, v), (f, m)), ((((q, w), l), t), (inertia, iso))), (sp, r))| {
                 plain_block(
+                    pre,
                     PlainBlock {
                         x,
                         v,
@@ -698,19 +737,30 @@ struct PlainBlock<'a> {
 /// A block of [`kick_drift_plain`]: (a sphere moved too far, a particle left the box).
 /// Groups of [`LANES`] spheres go through [`plain_lanes`] (AVX-512 or AVX where the CPU has
 /// it), the rest and non-isotropic bodies particle by particle; both give the same bits.
-fn plain_block(b: PlainBlock, c: &PlainConsts) -> (bool, bool) {
+fn plain_block(pre: bool, b: PlainBlock, c: &PlainConsts) -> (bool, bool) {
+    if pre {
+        plain_block_simd::<true>(b, c)
+    } else {
+        plain_block_simd::<false>(b, c)
+    }
+}
+
+/// [`plain_block`] with the deferred half kick first (`PRE`) or not, with the instruction
+/// set of `lanes::simd`.
+#[inline(always)]
+fn plain_block_simd<const PRE: bool>(b: PlainBlock, c: &PlainConsts) -> (bool, bool) {
     #[cfg(target_arch = "x86_64")]
     {
         if crate::lanes::simd() == crate::lanes::Simd::Avx512 {
             // SAFETY: the CPU supports AVX-512F (`simd` checked).
-            return unsafe { plain_block_avx512(b, c) };
+            return unsafe { plain_block_avx512::<PRE>(b, c) };
         }
         if crate::lanes::simd() != crate::lanes::Simd::Baseline {
             // SAFETY: the CPU supports AVX (`simd` checked).
-            return unsafe { plain_block_avx(b, c) };
+            return unsafe { plain_block_avx::<PRE>(b, c) };
         }
     }
-    plain_block_body(b, c)
+    plain_block_body::<PRE>(b, c)
 }
 
 /// [`plain_block_body`] compiled for AVX-512F.
@@ -719,8 +769,8 @@ fn plain_block(b: PlainBlock, c: &PlainConsts) -> (bool, bool) {
 /// The CPU must support AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn plain_block_avx512(b: PlainBlock, c: &PlainConsts) -> (bool, bool) {
-    plain_block_body(b, c)
+unsafe fn plain_block_avx512<const PRE: bool>(b: PlainBlock, c: &PlainConsts) -> (bool, bool) {
+    plain_block_body::<PRE>(b, c)
 }
 
 /// [`plain_block_body`] compiled for AVX.
@@ -729,24 +779,24 @@ unsafe fn plain_block_avx512(b: PlainBlock, c: &PlainConsts) -> (bool, bool) {
 /// The CPU must support AVX.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
-unsafe fn plain_block_avx(b: PlainBlock, c: &PlainConsts) -> (bool, bool) {
-    plain_block_body(b, c)
+unsafe fn plain_block_avx<const PRE: bool>(b: PlainBlock, c: &PlainConsts) -> (bool, bool) {
+    plain_block_body::<PRE>(b, c)
 }
 
 /// The portable body of [`plain_block`].
 #[inline(always)]
-fn plain_block_body(mut b: PlainBlock, c: &PlainConsts) -> (bool, bool) {
+fn plain_block_body<const PRE: bool>(mut b: PlainBlock, c: &PlainConsts) -> (bool, bool) {
     let n = b.x.len();
     let (mut moved, mut out) = (false, false);
     let mut k = 0;
     while k < n {
         let (mv, ot) = if k + LANES <= n && b.iso[k..k + LANES].iter().all(|&i| i) {
-            plain_lanes(&mut b, k, c)
+            plain_lanes::<PRE>(&mut b, k, c)
         } else {
             let end = (k + LANES).min(n);
             let (mut mv, mut ot) = (false, false);
             for e in k..end {
-                let (a, o) = plain_one(&mut b, e, c);
+                let (a, o) = plain_one(&mut b, e, c, PRE);
                 mv |= a;
                 ot |= o;
             }
@@ -763,7 +813,7 @@ fn plain_block_body(mut b: PlainBlock, c: &PlainConsts) -> (bool, bool) {
 /// `Simulation::update_spheres`, `NeighborList::needs_rebuild` and the lost-particle test do
 /// them.
 #[inline(always)]
-fn plain_one(b: &mut PlainBlock, k: usize, c: &PlainConsts) -> (bool, bool) {
+fn plain_one(b: &mut PlainBlock, k: usize, c: &PlainConsts, pre: bool) -> (bool, bool) {
     kick_drift_one(
         (&mut b.x[k], &mut b.v[k], b.f[k], b.m[k]),
         (
@@ -775,8 +825,7 @@ fn plain_one(b: &mut PlainBlock, k: usize, c: &PlainConsts) -> (bool, bool) {
             b.iso[k],
         ),
         c.gravity,
-        c.h,
-        c.dt,
+        (c.h, c.dt, pre),
     );
     let s = b.x[k] + Vec3::ZERO;
     b.sp[k] = s;
@@ -796,7 +845,7 @@ fn plain_one(b: &mut PlainBlock, k: usize, c: &PlainConsts) -> (bool, bool) {
 /// 200 runs of the drift of 2 000 and 20 000 spheres: 16.3–18.5 against 14.4–16.3 ns per
 /// particle).
 #[inline(always)]
-fn plain_lanes(b: &mut PlainBlock, k: usize, c: &PlainConsts) -> (bool, bool) {
+fn plain_lanes<const PRE: bool>(b: &mut PlainBlock, k: usize, c: &PlainConsts) -> (bool, bool) {
     type L = [f64; LANES];
     let ld3 = |s: &[Vec3]| -> (L, L, L) {
         let s = &s[k..k + LANES];
@@ -827,10 +876,24 @@ fn plain_lanes(b: &mut PlainBlock, k: usize, c: &PlainConsts) -> (bool, bool) {
     let mut scalar = [false; LANES];
     let (mut moved, mut out) = (false, false);
     for e in 0..LANES {
-        // v += (f / m + g) h; x += v dt; L += T h; ω = L / I.
-        vx[e] += (fx[e] / m[e] + g.x) * h;
-        vy[e] += (fy[e] / m[e] + g.y) * h;
-        vz[e] += (fz[e] / m[e] + g.z) * h;
+        // v += (f / m + g) h; x += v dt; L += T h; ω = L / I (the half kick deferred from
+        // the step before first, with `PRE`).
+        let (ax, ay, az) = (
+            (fx[e] / m[e] + g.x) * h,
+            (fy[e] / m[e] + g.y) * h,
+            (fz[e] / m[e] + g.z) * h,
+        );
+        if PRE {
+            vx[e] += ax;
+            vy[e] += ay;
+            vz[e] += az;
+            lx[e] += tx[e] * h;
+            ly[e] += ty[e] * h;
+            lz[e] += tz[e] * h;
+        }
+        vx[e] += ax;
+        vy[e] += ay;
+        vz[e] += az;
         px[e] += vx[e] * dt;
         py[e] += vy[e] * dt;
         pz[e] += vz[e] * dt;
@@ -907,10 +970,15 @@ fn kick_drift_one(
     (x, v, f, m): (&mut Vec3, &mut Vec3, Vec3, f64),
     (q, w, l, t, inertia, iso): (&mut Quat, &mut Vec3, &mut Vec3, Vec3, Vec3, bool),
     gravity: Vec3,
-    h: f64,
-    dt: f64,
+    (h, dt, pre): (f64, f64, bool),
 ) {
-    *v += (f / m + gravity) * h;
+    let acc = (f / m + gravity) * h;
+    if pre {
+        // The deferred half kick of the step before (`kick_keep`'s arithmetic).
+        *v += acc;
+        *l += t * h;
+    }
+    *v += acc;
     *x += *v * dt;
     *l += t * h;
     if iso {
@@ -1007,8 +1075,7 @@ mod tests {
             let (moved, out) = kick_drift_plain(
                 &mut a,
                 g,
-                h,
-                dt,
+                (h, dt, false),
                 PlainSpheres {
                     pos: &mut sp,
                     reference: &reference,
@@ -1017,7 +1084,7 @@ mod tests {
                     hi,
                 },
             );
-            kick_drift(&mut b, g, h, dt);
+            kick_drift(&mut b, g, h, dt, false);
             let bits = |v: &[Vec3]| -> Vec<[u64; 3]> {
                 v.iter()
                     .map(|x| [x.x.to_bits(), x.y.to_bits(), x.z.to_bits()])
@@ -1121,7 +1188,7 @@ mod tests {
                 a.quat[40] = Quat::new(0.0, 0.999, 0.0, 0.0);
             }
             let mut b = a.clone();
-            kick_drift(&mut a, g, h, dt);
+            kick_drift(&mut a, g, h, dt, false);
             for k in 0..n {
                 kick_drift_one(
                     (&mut b.pos[k], &mut b.vel[k], b.force[k], b.mass[k]),
@@ -1134,8 +1201,7 @@ mod tests {
                         b.isotropic[k],
                     ),
                     g,
-                    h,
-                    dt,
+                    (h, dt, false),
                 );
             }
             let bits = |v: &[Vec3]| -> Vec<u64> {
@@ -1156,6 +1222,75 @@ mod tests {
             if n > 1000 && all_aniso {
                 assert_eq!(a.quat[40], Quat::new(0.0, 0.999, 0.0, 0.0));
                 assert!([5, 32, 47, 71].iter().all(|&k| a.omega[k] == Vec3::ZERO));
+            }
+        }
+    }
+
+    /// The deferred half kick: [`kick_drift`] and [`kick_drift_plain`] with `pre` give the
+    /// bits of [`kick_keep`] followed by the pass without it, for spheres (the plain lanes
+    /// and remainders), anisotropic bodies (their lanes) and mixed blocks (body by body).
+    #[test]
+    fn deferred_half_kick_matches_kick_keep_then_drift() {
+        let (g, h, dt) = (Vec3::new(0.0, 0.0, -9.81), 5e-6, 1e-5);
+        let bits = |v: &[Vec3]| -> Vec<u64> {
+            v.iter()
+                .flat_map(|x| [x.x.to_bits(), x.y.to_bits(), x.z.to_bits()])
+                .collect()
+        };
+        let qbits = |v: &[Quat]| -> Vec<u64> {
+            v.iter()
+                .flat_map(|q| [q.w.to_bits(), q.x.to_bits(), q.y.to_bits(), q.z.to_bits()])
+                .collect()
+        };
+        let same = |a: &Particles, b: &Particles, what: &str| {
+            assert_eq!(bits(&a.pos), bits(&b.pos), "{what}: positions");
+            assert_eq!(bits(&a.vel), bits(&b.vel), "{what}: velocities");
+            assert_eq!(bits(&a.angmom), bits(&b.angmom), "{what}: angular momenta");
+            assert_eq!(bits(&a.omega), bits(&b.omega), "{what}: angular velocities");
+            assert_eq!(qbits(&a.quat), qbits(&b.quat), "{what}: orientations");
+        };
+        for (n, kind) in [(1030, 0), (1029, 1), (2500, 2), (9, 0)] {
+            let mut a = scene(n, 70 + n as u64);
+            match kind {
+                0 => {
+                    a.isotropic.iter_mut().for_each(|i| *i = true);
+                    a.inertia
+                        .iter_mut()
+                        .for_each(|i| *i = Vec3::new(4e-12, 4e-12, 4e-12));
+                }
+                1 => {
+                    a.isotropic.iter_mut().for_each(|i| *i = false);
+                    a.inertia
+                        .iter_mut()
+                        .for_each(|i| *i = Vec3::new(2e-12, 5e-12, 4e-12));
+                }
+                _ => {}
+            }
+            let mut b = a.clone();
+            let (mut vk, mut wk) = (Vec::new(), Vec::new());
+            kick_keep(&mut b, g, h, &mut vk, &mut wk);
+            let mut a2 = a.clone();
+            let mut b2 = b.clone();
+            kick_drift(&mut a, g, h, dt, true);
+            kick_drift(&mut b, g, h, dt, false);
+            same(&a, &b, &format!("kick_drift, n = {n}"));
+            if kind == 0 {
+                let reference = a2.pos.clone();
+                let (mut sa, mut sb) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n]);
+                fn spheres<'s>(sp: &'s mut [Vec3], reference: &'s [Vec3]) -> PlainSpheres<'s> {
+                    PlainSpheres {
+                        pos: sp,
+                        reference,
+                        limit2: 1e-6,
+                        lo: Vec3::new(-1.0, -1.0, -1.0),
+                        hi: Vec3::new(1.0, 1.0, 1.0),
+                    }
+                }
+                let ra = kick_drift_plain(&mut a2, g, (h, dt, true), spheres(&mut sa, &reference));
+                let rb = kick_drift_plain(&mut b2, g, (h, dt, false), spheres(&mut sb, &reference));
+                same(&a2, &b2, &format!("kick_drift_plain, n = {n}"));
+                assert_eq!(bits(&sa), bits(&sb), "n = {n}: sphere centres");
+                assert_eq!(ra, rb, "n = {n}: the checks");
             }
         }
     }
