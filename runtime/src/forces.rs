@@ -65,6 +65,10 @@ const WALL_J: u32 = 1 << 31;
 /// Records per thread below which [`scatter_parts`] sums on one thread.
 const PARTS_MIN_RECORDS: usize = 4096;
 
+/// Candidate spheres of a plane wall per parallel block of [`Forces::find_walls`] (a few
+/// microseconds of work for spheres, several times that for exact bodies).
+const WALL_BLOCK: usize = 512;
+
 /// No precomputed exact-surface geometry for a [`WallContact`].
 const NOT_EXACT: u32 = u32::MAX;
 
@@ -889,20 +893,32 @@ impl Forces {
                 |s: usize| table[b.material[sph.owner[s] as usize] as usize * nmat + wall.material];
             match &self.candidates[w] {
                 Some(c) if c.geom == wall.geom => {
-                    for &s in &c.spheres {
-                        let s = s as usize;
-                        if let Some(hit) = wall.contact(sph.pos[s], sph.radius[s]) {
-                            if let Some(props) = props_of(s) {
+                    // Blocks of candidates in parallel, each with its own contacts (the exact
+                    // ones' geometry indexed within the block), joined in candidate order:
+                    // the same list on any number of threads.
+                    let found: Vec<(Vec<WallContact>, Vec<ContactGeom>)> = c
+                        .spheres
+                        .par_chunks(WALL_BLOCK)
+                        .map(|blk| {
+                            let (mut found, mut geoms) = (Vec::new(), Vec::new());
+                            for &s in blk {
+                                let s = s as usize;
+                                let Some(hit) = wall.contact(sph.pos[s], sph.radius[s]) else {
+                                    continue;
+                                };
+                                let Some(props) = props_of(s) else {
+                                    continue;
+                                };
                                 let mut exact = NOT_EXACT;
                                 if let (true, Some(e)) = (is_exact(s), ex) {
                                     let Some(g) = crate::exact::wall(w, wall, s, sph, b, e, props)
                                     else {
                                         continue;
                                     };
-                                    exact = self.xwalls.len() as u32;
-                                    self.xwalls.push(g);
+                                    exact = geoms.len() as u32;
+                                    geoms.push(g);
                                 }
-                                self.walls.push(WallContact {
+                                found.push(WallContact {
                                     s: s as u32,
                                     w: w as u32,
                                     exact,
@@ -911,7 +927,18 @@ impl Forces {
                                     props,
                                 });
                             }
-                        }
+                            (found, geoms)
+                        })
+                        .collect();
+                    for (found, geoms) in found {
+                        let base = self.xwalls.len() as u32;
+                        self.walls.extend(found.into_iter().map(|mut wc| {
+                            if wc.exact != NOT_EXACT {
+                                wc.exact += base;
+                            }
+                            wc
+                        }));
+                        self.xwalls.extend(geoms);
                     }
                 }
                 _ => {
