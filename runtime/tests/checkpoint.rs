@@ -291,6 +291,39 @@ fn a_run_split_in_two_equals_the_run_in_one_piece() {
     assert_eq!(state(&a), state(&d));
 }
 
+/// A run defers each step's closing half kick into the next step's pass and settles it
+/// where the state is read (checks, outputs, progress, pours, the end): it must end in the
+/// bits of stepping one settled step at a time, through pours, moving walls, the removed
+/// floor and lost particles (the busy scene) and for ellipsoids (their rotation lanes).
+#[test]
+fn a_run_equals_stepping_one_step_at_a_time() {
+    let src = scratch("deferred-src");
+    let busy = busy_scene(&src);
+    let mut pile = ellipsoid_pile();
+    pile.schedule.end_time = 1.0;
+    for (sc, steps, dt) in [(&busy, 1000u64, DT), (&pile, 1500, 2e-6)] {
+        let law = || laws()[..sc.interactions.len()].to_vec();
+        let mut a = Simulation::new(sc, law(), dt, Path::new(".")).unwrap();
+        for _ in 0..steps {
+            a.step().unwrap();
+        }
+        let dir = scratch(&format!("deferred-{}", sc.name));
+        let mut b = Simulation::new(sc, law(), dt, Path::new(".")).unwrap();
+        let sb = b
+            .run_schedule(
+                &RunOptions {
+                    max_steps: Some(steps),
+                    ..opts(&dir)
+                },
+                &mut |_| {},
+            )
+            .unwrap();
+        assert_eq!(sb.steps, steps);
+        assert!(a.particles().len() > 10, "{}: particles remain", sc.name);
+        assert_eq!(state(&a), state(&b), "{}", sc.name);
+    }
+}
+
 #[test]
 fn bad_checkpoints_are_clear_errors() {
     let src = scratch("ckpt-bad");
