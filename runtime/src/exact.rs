@@ -865,6 +865,64 @@ pub fn wall(
     plane_contact(w, 0, wall, point, normal, x, s, sph, b, ex, props)
 }
 
+/// [`wall`] for sphere `s` with its [`Lookup`] `look`: an ellipsoid meets the plane (or the
+/// cylinder's tangent plane) by the closed form straight from the lookup, the arithmetic of
+/// [`contact_sq::plane_overlap`] and the Gaussian radius of `Placed` operation for operation
+/// (so the same bits) without following particle → shape → shape record; anything else goes
+/// through [`wall`]. *Why:* a settled bed of ellipsoids has a wall contact for about one
+/// grain in six, tested every step one after the other.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn wall_looked(
+    w: usize,
+    wall: &WallState,
+    s: usize,
+    sph: &Spheres,
+    b: &Bodies,
+    ex: &Exact,
+    look: &Lookup,
+    props: PairProps,
+) -> Option<ContactGeom> {
+    if look.kind != LOOK_ELLIPSOID || props.volume {
+        return self::wall(w, wall, s, sph, b, ex, props);
+    }
+    let x = sph.pos[s];
+    let (point, normal) = wall_plane(&wall.geom, x)?;
+    let q = *ex.quat.get(look.owner as usize)?;
+    let ax = look.semi_axes;
+    // `Placed::support(−n)` of the ellipsoid: A²d/|Ad| in the body frame.
+    let n = normal / normal.norm();
+    let e = q.rotate_inv(-n).mul_elem(ax);
+    let h = e.norm();
+    let local = if h > 0.0 {
+        e.mul_elem(ax) / h
+    } else {
+        Vec3::ZERO
+    };
+    let deep = x + q.rotate(local);
+    let distance = n.dot(deep - point);
+    if !(distance < 0.0 || distance.is_nan()) {
+        return None;
+    }
+    // `plane_geometry` and `Placed::gaussian_radius` at the deepest point.
+    let on_plane = deep - n * distance;
+    let c_point = (deep + on_plane) * 0.5;
+    let l = q.rotate_inv(deep - x);
+    let k = l.x * l.x / ax.x.powi(4) + l.y * l.y / ax.y.powi(4) + l.z * l.z / ax.z.powi(4);
+    let radius = (ax.x * ax.y * ax.z * k).min(look.cap);
+    Some(wall_record(
+        (w, 0),
+        wall,
+        (s, x),
+        (-distance, c_point, normal, radius),
+        (0.0, 0.0),
+        look.size,
+        sph,
+        b,
+        props,
+    ))
+}
+
 /// The contacts of the exact body of sphere `s` (centred at `x`, the centre as the mesh
 /// query saw it) with mesh wall `w`, whose bounding sphere touches the patches `hits`, into
 /// `out`: through [`mesh_convex`], exact at faces, edges and vertices, one contact per

@@ -893,6 +893,7 @@ impl Forces {
                 |s: usize| table[b.material[sph.owner[s] as usize] as usize * nmat + wall.material];
             match &self.candidates[w] {
                 Some(c) if c.geom == wall.geom => {
+                    let lookup = &self.lookup;
                     // Blocks of candidates in parallel, each with its own contacts (the exact
                     // ones' geometry indexed within the block), joined in candidate order:
                     // the same list on any number of threads.
@@ -911,8 +912,15 @@ impl Forces {
                                 };
                                 let mut exact = NOT_EXACT;
                                 if let (true, Some(e)) = (is_exact(s), ex) {
-                                    let Some(g) = crate::exact::wall(w, wall, s, sph, b, e, props)
-                                    else {
+                                    // The lookups are this neighbour-list build's (the overlap
+                                    // pass gathers them before).
+                                    let g = match lookup.get(s) {
+                                        Some(look) => crate::exact::wall_looked(
+                                            w, wall, s, sph, b, e, look, props,
+                                        ),
+                                        None => crate::exact::wall(w, wall, s, sph, b, e, props),
+                                    };
+                                    let Some(g) = g else {
                                         continue;
                                     };
                                     exact = geoms.len() as u32;

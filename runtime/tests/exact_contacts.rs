@@ -236,6 +236,54 @@ fn ellipsoid_rests_on_the_floor_at_the_hertz_overlap() {
     assert!(sim.particles().vel[0].norm() < 1e-5);
 }
 
+/// A tilted ellipsoid pressed into the box's floor: the engine's wall record (the closed
+/// form from the per-sphere lookup) has the bits of the general superquadric functions, the
+/// deepest point by `Placed::support` and `plane_overlap`, the Hertz radius the Gaussian
+/// radius there (bounded by the bounding radius), and agrees with the closed-form signed
+/// distance to 1e-12 of the overlap.
+#[test]
+fn a_tilted_ellipsoid_on_the_floor_has_the_general_functions_bits() {
+    use dem_runtime::geometry::contact_sq::{ellipsoid_plane_distance, plane_overlap, Placed};
+    let (a, b, c) = (2e-3, 1e-3, 0.7e-3);
+    let axis = Vec3::new(0.3, 1.0, -0.2);
+    let q = Quat::from_axis_angle(axis / axis.norm(), 0.7);
+    let mut sim = settle_on_floor(ellipsoid(a, b, c), q, 0.02, 5e6, 0);
+    let sq = dem_runtime::geometry::superquadric::Superquadric::ellipsoid(Vec3::new(a, b, c))
+        .expect("ellipsoid");
+    let probe = Placed {
+        shape: &sq,
+        position: Vec3::ZERO,
+        orientation: q,
+    };
+    let low = probe.support(Vec3::new(0.0, 0.0, -1.0));
+    let x = Vec3::new(0.1e-3, -0.2e-3, -0.02 - low.z - 2e-5);
+    sim.set_particle_state(0, x, Vec3::ZERO, Vec3::ZERO)
+        .expect("state");
+    sim.step().expect("step");
+    let contacts = sim.contacts();
+    assert_eq!(contacts.len(), 1, "{contacts:?}");
+    let got = &contacts[0];
+    let p = sim.particles();
+    let placed = Placed {
+        shape: &sq,
+        position: p.pos[0],
+        orientation: p.quat[0],
+    };
+    let (point, normal) = (Vec3::new(0.0, 0.0, -0.02), Vec3::new(0.0, 0.0, 1.0));
+    let want = plane_overlap(&placed, point, normal).expect("overlapping");
+    assert_eq!(got.overlap.to_bits(), (-want.distance).to_bits());
+    assert_eq!(got.normal, normal);
+    let radius = want.radius_b.min(sim.shapes()[0].bounding_radius);
+    assert_eq!(got.reduced_radius.to_bits(), radius.to_bits());
+    assert_eq!(got.lever_a, want.point - p.pos[0]);
+    let closed = -ellipsoid_plane_distance(sq.semi_axes, p.pos[0], p.quat[0], point, normal);
+    assert!(
+        (got.overlap - closed).abs() < 1e-12 * closed,
+        "overlap {} against {closed}",
+        got.overlap
+    );
+}
+
 /// The ellipsoid of `ellipsoid_rests_on_the_floor_at_the_hertz_overlap` on a mesh floor (a
 /// square of two triangles whose shared diagonal runs under the body) instead of the box: a
 /// flat patch is met through its plane, so the same Hertz overlap (1 % of δ) with one contact.
