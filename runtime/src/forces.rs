@@ -22,7 +22,8 @@
 //!   contact order: the same additions in the same order as a sequential loop, so the same
 //!   bits on any number of threads.
 //! - *Wall candidates.* At each neighbour-list build, the spheres within reach of every fixed
-//!   plane (radius plus skin) are listed; until the next build only they are tested.
+//!   plane (radius plus skin) are listed; until the next build only they are tested, in
+//!   parallel blocks joined in candidate order (so the same list on any number of threads).
 
 use std::cell::RefCell;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
