@@ -1237,10 +1237,11 @@ impl Simulation {
         let h = 0.5 * self.dt;
         let periodic = self.pbox.periodic.iter().any(|&b| b);
         let n = self.spheres.len();
-        // Plain spheres in a closed box: the kick, the drift, the sphere update and the
-        // rebuild and lost-particle checks in one pass (the checks' answers kept for later
-        // in this step).
-        let fused = self.plain_spheres
+        // Particles each with one collision sphere at its centre in a closed box (plain
+        // spheres, or exact bodies): the kick, the drift, the sphere update and the rebuild
+        // and lost-particle checks in one pass (the checks' answers kept for later in this
+        // step); plain spheres through their own lanes.
+        let fused = self.centred_spheres
             && !periodic
             && self.single_radius_build.is_some_and(|(_, m)| m == n)
             && n == self.particles.len()
@@ -1248,18 +1249,19 @@ impl Simulation {
         if fused {
             let (lo, hi) = self.lost_bounds();
             let skin = self.nlist.skin;
-            let (moved, out) = integrate::kick_drift_plain(
-                &mut self.particles,
-                self.gravity,
-                (h, self.dt, pre),
-                integrate::PlainSpheres {
-                    pos: &mut self.spheres.pos,
-                    reference: self.nlist.reference(),
-                    limit2: 0.25 * skin * skin,
-                    lo,
-                    hi,
-                },
-            );
+            let spheres = integrate::PlainSpheres {
+                pos: &mut self.spheres.pos,
+                reference: self.nlist.reference(),
+                limit2: 0.25 * skin * skin,
+                lo,
+                hi,
+            };
+            let (p, g, steps) = (&mut self.particles, self.gravity, (h, self.dt, pre));
+            let (moved, out) = if self.plain_spheres {
+                integrate::kick_drift_plain(p, g, steps, spheres)
+            } else {
+                integrate::kick_drift_centred(p, g, steps, spheres)
+            };
             self.moved_hint = Some(moved);
             self.outside_hint = Some(out);
         } else {

@@ -243,47 +243,93 @@ fn half_angle(phi: f64) -> (f64, f64) {
 /// same bits as the two passes. *Why:* a run defers that half kick to the next step's pass
 /// (see `Simulation::settle_kick`) and streams the particles once per step instead of twice.
 pub fn kick_drift(p: &mut Particles, gravity: Vec3, h: f64, dt: f64, pre: bool) {
-    blocks(p).for_each(|(((x, v), (f, m)), ((((q, w), l), t), (inertia, iso)))| {
-        let n = x.len();
-        let mut k = 0;
-        while k < n {
-            let end = (k + ALANES).min(n);
-            let top = (end - k == ALANES && iso[k..end].iter().all(|&i| !i))
-                .then(|| Top::of(&inertia[k..end]))
-                .flatten();
-            if let Some(top) = top {
-                let r = k..end;
-                aniso_lanes(
-                    pre,
-                    AnisoBlock {
-                        x: &mut x[r.clone()],
-                        v: &mut v[r.clone()],
-                        f: &f[r.clone()],
-                        m: &m[r.clone()],
-                        q: &mut q[r.clone()],
-                        w: &mut w[r.clone()],
-                        l: &mut l[r.clone()],
-                        t: &t[r.clone()],
-                        inertia: &inertia[r],
-                    },
-                    top,
-                    gravity,
-                    h,
-                    dt,
-                );
-            } else {
-                for e in k..end {
-                    kick_drift_one(
-                        (&mut x[e], &mut v[e], f[e], m[e]),
-                        (&mut q[e], &mut w[e], &mut l[e], t[e], inertia[e], iso[e]),
-                        gravity,
-                        (h, dt, pre),
-                    );
-                }
-            }
-            k = end;
-        }
+    blocks(p).for_each(|b| {
+        kick_drift_block(b, gravity, (h, dt, pre));
     });
+}
+
+/// [`kick_drift`] for particles that each have one collision sphere at their centre (plain
+/// spheres, or exact bodies with their bounding sphere), also writing those centres and
+/// telling whether one moved farther than the neighbour list allows and whether one left the
+/// box, as [`kick_drift_plain`] does: each block's centres and checks right after its kick
+/// and drift, while the block is in cache, with the arithmetic of the separate passes
+/// (`Simulation::update_spheres`, `NeighborList::needs_rebuild`, the lost-particle test), so
+/// the same bits. *Why:* for ellipsoids those were three more passes over the spheres every
+/// step.
+pub fn kick_drift_centred(
+    p: &mut Particles,
+    gravity: Vec3,
+    (h, dt, pre): (f64, f64, bool),
+    s: PlainSpheres,
+) -> (bool, bool) {
+    let sph = s
+        .pos
+        .par_chunks_mut(MIN_LEN)
+        .zip(s.reference.par_chunks(MIN_LEN));
+    let (limit2, lo, hi) = (s.limit2, s.lo, s.hi);
+    blocks(p)
+        .zip(sph)
+        .map(|(b, (sp, r))| {
+            let x = kick_drift_block(b, gravity, (h, dt, pre));
+            let (mut moved, mut out) = (false, false);
+            for ((c, y), r) in sp.iter_mut().zip(x.iter()).zip(r) {
+                *c = *y + Vec3::ZERO;
+                moved |= (*c - *r).norm2() > limit2;
+                out |= (y.x < lo.x)
+                    | (y.x > hi.x)
+                    | (y.y < lo.y)
+                    | (y.y > hi.y)
+                    | (y.z < lo.z)
+                    | (y.z > hi.z);
+            }
+            (moved, out)
+        })
+        .reduce(|| (false, false), |a, b| (a.0 | b.0, a.1 | b.1))
+}
+
+/// One block of [`kick_drift`]; returns the block's new positions.
+fn kick_drift_block(b: Block<'_>, gravity: Vec3, (h, dt, pre): (f64, f64, bool)) -> &[Vec3] {
+    let (((x, v), (f, m)), ((((q, w), l), t), (inertia, iso))) = b;
+    let n = x.len();
+    let mut k = 0;
+    while k < n {
+        let end = (k + ALANES).min(n);
+        let top = (end - k == ALANES && iso[k..end].iter().all(|&i| !i))
+            .then(|| Top::of(&inertia[k..end]))
+            .flatten();
+        if let Some(top) = top {
+            let r = k..end;
+            aniso_lanes(
+                pre,
+                AnisoBlock {
+                    x: &mut x[r.clone()],
+                    v: &mut v[r.clone()],
+                    f: &f[r.clone()],
+                    m: &m[r.clone()],
+                    q: &mut q[r.clone()],
+                    w: &mut w[r.clone()],
+                    l: &mut l[r.clone()],
+                    t: &t[r.clone()],
+                    inertia: &inertia[r],
+                },
+                top,
+                gravity,
+                h,
+                dt,
+            );
+        } else {
+            for e in k..end {
+                kick_drift_one(
+                    (&mut x[e], &mut v[e], f[e], m[e]),
+                    (&mut q[e], &mut w[e], &mut l[e], t[e], inertia[e], iso[e]),
+                    gravity,
+                    (h, dt, pre),
+                );
+            }
+        }
+        k = end;
+    }
+    x
 }
 
 /// The kind of free rotation every body of a group of lanes takes.
@@ -1291,6 +1337,74 @@ mod tests {
                 same(&a2, &b2, &format!("kick_drift_plain, n = {n}"));
                 assert_eq!(bits(&sa), bits(&sb), "n = {n}: sphere centres");
                 assert_eq!(ra, rb, "n = {n}: the checks");
+            }
+        }
+    }
+
+    /// The centred drift (exact bodies with one bounding sphere each: anisotropic lanes and
+    /// body by body) gives the bits of [`kick_drift`] followed by the separate sphere update
+    /// and checks, with and without the deferred half kick.
+    #[test]
+    fn centred_drift_matches_the_separate_passes() {
+        let (g, h, dt) = (Vec3::new(0.0, 0.0, -9.81), 5e-6, 1e-5);
+        let bits = |v: &[Vec3]| -> Vec<u64> {
+            v.iter()
+                .flat_map(|x| [x.x.to_bits(), x.y.to_bits(), x.z.to_bits()])
+                .collect()
+        };
+        for (n, all_aniso, pre) in [(1029, true, false), (2500, false, true), (33, true, true)] {
+            let mut a = scene(n, 90 + n as u64);
+            if all_aniso {
+                a.isotropic.iter_mut().for_each(|i| *i = false);
+                a.inertia
+                    .iter_mut()
+                    .for_each(|i| *i = Vec3::new(2e-12, 5e-12, 5e-12));
+            }
+            let mut b = a.clone();
+            let reference: Vec<Vec3> = a
+                .pos
+                .iter()
+                .enumerate()
+                .map(|(k, x)| *x + Vec3::new(0.0, if k % 19 == 0 { 2e-3 } else { 0.0 }, 0.0))
+                .collect();
+            let (lo, hi) = (Vec3::new(-0.02, -1.0, -1.0), Vec3::new(1.0, 1.0, 1.0));
+            let limit2 = 1e-6;
+            let mut sp = vec![Vec3::ZERO; n];
+            let got = kick_drift_centred(
+                &mut a,
+                g,
+                (h, dt, pre),
+                PlainSpheres {
+                    pos: &mut sp,
+                    reference: &reference,
+                    limit2,
+                    lo,
+                    hi,
+                },
+            );
+            kick_drift(&mut b, g, h, dt, pre);
+            let centres: Vec<Vec3> = b.pos.iter().map(|x| *x + Vec3::ZERO).collect();
+            let moved = centres
+                .iter()
+                .zip(&reference)
+                .any(|(c, r)| (*c - *r).norm2() > limit2);
+            let out = b.pos.iter().any(|y| {
+                (y.x < lo.x)
+                    | (y.x > hi.x)
+                    | (y.y < lo.y)
+                    | (y.y > hi.y)
+                    | (y.z < lo.z)
+                    | (y.z > hi.z)
+            });
+            assert_eq!(bits(&a.pos), bits(&b.pos), "n = {n}");
+            assert_eq!(bits(&a.vel), bits(&b.vel), "n = {n}");
+            assert_eq!(bits(&a.angmom), bits(&b.angmom), "n = {n}");
+            assert_eq!(bits(&a.omega), bits(&b.omega), "n = {n}");
+            assert_eq!(a.quat, b.quat, "n = {n}");
+            assert_eq!(bits(&sp), bits(&centres), "n = {n}");
+            assert_eq!(got, (moved, out), "n = {n}");
+            if n > 1000 {
+                assert!(moved && out, "n = {n}: the checks are exercised");
             }
         }
     }
