@@ -1322,9 +1322,7 @@ impl Simulation {
             return;
         }
         let (lo, hi) = self.lost_bounds();
-        let outside = |x: &Vec3| {
-            (x.x < lo.x) | (x.x > hi.x) | (x.y < lo.y) | (x.y > hi.y) | (x.z < lo.z) | (x.z > hi.z)
-        };
+        let outside = |x: &Vec3| integrate::outside(*x, lo, hi);
         let any_out = self
             .particles
             .pos

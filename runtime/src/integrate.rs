@@ -275,16 +275,18 @@ pub fn kick_drift_centred(
             for ((c, y), r) in sp.iter_mut().zip(x.iter()).zip(r) {
                 *c = *y + Vec3::ZERO;
                 moved |= (*c - *r).norm2() > limit2;
-                out |= (y.x < lo.x)
-                    | (y.x > hi.x)
-                    | (y.y < lo.y)
-                    | (y.y > hi.y)
-                    | (y.z < lo.z)
-                    | (y.z > hi.z);
+                out |= outside(*y, lo, hi);
             }
             (moved, out)
         })
         .reduce(|| (false, false), |a, b| (a.0 | b.0, a.1 | b.1))
+}
+
+/// Whether `y` lies outside the box [`lo`, `hi`] (the lost-particle test; branch-free, so
+/// that the loops that call it vectorise).
+#[inline(always)]
+pub fn outside(y: Vec3, lo: Vec3, hi: Vec3) -> bool {
+    (y.x < lo.x) | (y.x > hi.x) | (y.y < lo.y) | (y.y > hi.y) | (y.z < lo.z) | (y.z > hi.z)
 }
 
 /// One block of [`kick_drift`]; returns the block's new positions.
@@ -876,10 +878,7 @@ fn plain_one(b: &mut PlainBlock, k: usize, c: &PlainConsts, pre: bool) -> (bool,
     let s = b.x[k] + Vec3::ZERO;
     b.sp[k] = s;
     let moved = (s - b.r[k]).norm2() > c.limit2;
-    let (y, lo, hi) = (b.x[k], c.lo, c.hi);
-    let out =
-        (y.x < lo.x) | (y.x > hi.x) | (y.y < lo.y) | (y.y > hi.y) | (y.z < lo.z) | (y.z > hi.z);
-    (moved, out)
+    (moved, outside(b.x[k], c.lo, c.hi))
 }
 
 /// [`plain_one`] for the [`LANES`] isotropic particles from `k`, as loops over lanes (which
@@ -1100,6 +1099,27 @@ mod tests {
         p
     }
 
+    /// What the separate passes give after a drift to `pos`: the sphere centres (as
+    /// `Simulation::update_spheres` writes them), whether one moved farther than `limit2`
+    /// (squared) from `reference` (`NeighborList::needs_rebuild`) and whether one left the
+    /// box (the lost-particle test), each written out here.
+    fn separate_checks(
+        pos: &[Vec3],
+        reference: &[Vec3],
+        limit2: f64,
+        (lo, hi): (Vec3, Vec3),
+    ) -> (Vec<Vec3>, bool, bool) {
+        let centres: Vec<Vec3> = pos.iter().map(|x| *x + Vec3::ZERO).collect();
+        let moved = centres
+            .iter()
+            .zip(reference)
+            .any(|(c, r)| (*c - *r).norm2() > limit2);
+        let out = pos.iter().any(|y| {
+            (y.x < lo.x) | (y.x > hi.x) | (y.y < lo.y) | (y.y > hi.y) | (y.z < lo.z) | (y.z > hi.z)
+        });
+        (centres, moved, out)
+    }
+
     /// The fused plain-sphere drift (groups of lanes, vectorised) gives the bits of the
     /// particle-by-particle kick and drift and the separate sphere update and checks, for
     /// every remainder length and with bodies in a group that need the scalar path.
@@ -1146,20 +1166,9 @@ mod tests {
             assert_eq!(bits(&a.omega), bits(&b.omega), "n = {n}");
             assert_eq!(bits(&a.angmom), bits(&b.angmom), "n = {n}");
             assert_eq!(qbits(&a.quat), qbits(&b.quat), "n = {n}");
-            let centres: Vec<Vec3> = b.pos.iter().map(|x| *x + Vec3::ZERO).collect();
+            let (centres, want_moved, want_out) =
+                separate_checks(&b.pos, &reference, limit2, (lo, hi));
             assert_eq!(bits(&sp), bits(&centres), "n = {n}");
-            let want_moved = centres
-                .iter()
-                .zip(&reference)
-                .any(|(c, r)| (*c - *r).norm2() > limit2);
-            let want_out = b.pos.iter().any(|y| {
-                (y.x < lo.x)
-                    | (y.x > hi.x)
-                    | (y.y < lo.y)
-                    | (y.y > hi.y)
-                    | (y.z < lo.z)
-                    | (y.z > hi.z)
-            });
             assert_eq!((moved, out), (want_moved, want_out), "n = {n}");
             if n >= 31 {
                 assert!(moved && out, "n = {n}: the checks are exercised");
@@ -1383,19 +1392,7 @@ mod tests {
                 },
             );
             kick_drift(&mut b, g, h, dt, pre);
-            let centres: Vec<Vec3> = b.pos.iter().map(|x| *x + Vec3::ZERO).collect();
-            let moved = centres
-                .iter()
-                .zip(&reference)
-                .any(|(c, r)| (*c - *r).norm2() > limit2);
-            let out = b.pos.iter().any(|y| {
-                (y.x < lo.x)
-                    | (y.x > hi.x)
-                    | (y.y < lo.y)
-                    | (y.y > hi.y)
-                    | (y.z < lo.z)
-                    | (y.z > hi.z)
-            });
+            let (centres, moved, out) = separate_checks(&b.pos, &reference, limit2, (lo, hi));
             assert_eq!(bits(&a.pos), bits(&b.pos), "n = {n}");
             assert_eq!(bits(&a.vel), bits(&b.vel), "n = {n}");
             assert_eq!(bits(&a.angmom), bits(&b.angmom), "n = {n}");
