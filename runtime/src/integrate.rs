@@ -1070,6 +1070,20 @@ mod tests {
     use super::*;
     use crate::rng::Rng;
 
+    /// The bits of `v`, for comparisons that must be exact.
+    fn bits(v: &[Vec3]) -> Vec<u64> {
+        v.iter()
+            .flat_map(|x| [x.x.to_bits(), x.y.to_bits(), x.z.to_bits()])
+            .collect()
+    }
+
+    /// The bits of the orientations `v`.
+    fn qbits(v: &[Quat]) -> Vec<u64> {
+        v.iter()
+            .flat_map(|q| [q.w.to_bits(), q.x.to_bits(), q.y.to_bits(), q.z.to_bits()])
+            .collect()
+    }
+
     /// `n` spheres (every 13th a non-isotropic body, every 29th spinning fast enough for the
     /// sin/cos branch of the small rotation), with random state.
     fn scene(n: usize, seed: u64) -> Particles {
@@ -1151,16 +1165,6 @@ mod tests {
                 },
             );
             kick_drift(&mut b, g, h, dt, false);
-            let bits = |v: &[Vec3]| -> Vec<[u64; 3]> {
-                v.iter()
-                    .map(|x| [x.x.to_bits(), x.y.to_bits(), x.z.to_bits()])
-                    .collect()
-            };
-            let qbits = |v: &[Quat]| -> Vec<[u64; 4]> {
-                v.iter()
-                    .map(|q| [q.w.to_bits(), q.x.to_bits(), q.y.to_bits(), q.z.to_bits()])
-                    .collect()
-            };
             assert_eq!(bits(&a.pos), bits(&b.pos), "n = {n}");
             assert_eq!(bits(&a.vel), bits(&b.vel), "n = {n}");
             assert_eq!(bits(&a.omega), bits(&b.omega), "n = {n}");
@@ -1196,11 +1200,6 @@ mod tests {
             kick(&mut b, g, h);
             assert!(a.vel == b.vel && a.omega == b.omega && a.angmom == b.angmom);
             assert!(vk == v0 && wk == w0, "the old velocities are kept");
-            let bits = |v: &[Vec3]| -> Vec<u64> {
-                v.iter()
-                    .flat_map(|x| [x.x.to_bits(), x.y.to_bits(), x.z.to_bits()])
-                    .collect()
-            };
             assert_eq!(bits(&a.vel), bits(&b.vel));
             assert_eq!(bits(&a.omega), bits(&b.omega));
         }
@@ -1259,16 +1258,6 @@ mod tests {
                     (h, dt, false),
                 );
             }
-            let bits = |v: &[Vec3]| -> Vec<u64> {
-                v.iter()
-                    .flat_map(|x| [x.x.to_bits(), x.y.to_bits(), x.z.to_bits()])
-                    .collect()
-            };
-            let qbits = |v: &[Quat]| -> Vec<u64> {
-                v.iter()
-                    .flat_map(|q| [q.w.to_bits(), q.x.to_bits(), q.y.to_bits(), q.z.to_bits()])
-                    .collect()
-            };
             assert_eq!(bits(&a.pos), bits(&b.pos), "n = {n}");
             assert_eq!(bits(&a.vel), bits(&b.vel), "n = {n}");
             assert_eq!(bits(&a.angmom), bits(&b.angmom), "n = {n}");
@@ -1287,16 +1276,6 @@ mod tests {
     #[test]
     fn deferred_half_kick_matches_kick_keep_then_drift() {
         let (g, h, dt) = (Vec3::new(0.0, 0.0, -9.81), 5e-6, 1e-5);
-        let bits = |v: &[Vec3]| -> Vec<u64> {
-            v.iter()
-                .flat_map(|x| [x.x.to_bits(), x.y.to_bits(), x.z.to_bits()])
-                .collect()
-        };
-        let qbits = |v: &[Quat]| -> Vec<u64> {
-            v.iter()
-                .flat_map(|q| [q.w.to_bits(), q.x.to_bits(), q.y.to_bits(), q.z.to_bits()])
-                .collect()
-        };
         let same = |a: &Particles, b: &Particles, what: &str| {
             assert_eq!(bits(&a.pos), bits(&b.pos), "{what}: positions");
             assert_eq!(bits(&a.vel), bits(&b.vel), "{what}: velocities");
@@ -1356,11 +1335,6 @@ mod tests {
     #[test]
     fn centred_drift_matches_the_separate_passes() {
         let (g, h, dt) = (Vec3::new(0.0, 0.0, -9.81), 5e-6, 1e-5);
-        let bits = |v: &[Vec3]| -> Vec<u64> {
-            v.iter()
-                .flat_map(|x| [x.x.to_bits(), x.y.to_bits(), x.z.to_bits()])
-                .collect()
-        };
         for (n, all_aniso, pre) in [(1029, true, false), (2500, false, true), (33, true, true)] {
             let mut a = scene(n, 90 + n as u64);
             if all_aniso {
