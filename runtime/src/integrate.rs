@@ -496,8 +496,12 @@ fn aniso_lanes_body<const K: usize, const PRE: bool>(
         lane::symmetric_top_series(Q::load(q), inv, mom, dt, K)
     };
     let wn = lane::omega_from_angmom(qn, inv, mom);
-    // A body at rest among turning ones takes the scalar path's shortcut there.
-    let ok = ok.and(rest.not());
+    // A body at rest among turning ones takes the scalar path's shortcut (orientation as it
+    // was, no spin) in its lane: a call of the scalar code per such body cost a quarter of
+    // the pass while grains were falling.
+    let ok = ok.or(rest);
+    let qn = rest.select_q(Q::load(q), qn);
+    let wn = rest.select_v(V::splat(Vec3::ZERO), wn);
     vel.store(v);
     pos.store(x);
     mom.store(l);

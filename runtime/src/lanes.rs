@@ -139,6 +139,16 @@ impl<const N: usize> B<N> {
             z: self.select(a.z, b.z),
         }
     }
+    /// [`B::select`] on quaternions.
+    #[inline(always)]
+    pub fn select_q(self, a: Q<N>, b: Q<N>) -> Q<N> {
+        Q {
+            w: self.select(a.w, b.w),
+            x: self.select(a.x, b.x),
+            y: self.select(a.y, b.y),
+            z: self.select(a.z, b.z),
+        }
+    }
 }
 
 /// A 3-vector per lane.
