@@ -7,7 +7,9 @@
 //!   Runs alternate between the variants, so that drift on a shared machine hits all alike,
 //!   and the figures are ratios against the JIT measured in the same invocation;
 //! - with `--baseline NAME=VALUE`, the case against itself under further overrides (say
-//!   ellipsoids against spheres, `aspect=1`), alternating, as a ratio of particle-steps/s.
+//!   ellipsoids against spheres, `aspect=1`), as a ratio of particle-steps/s: both sides
+//!   live side by side and take turns in slices of a hundred steps, so that both see the
+//!   machine at the same speed.
 
 use dem_compiler::kernels::{assemble, LawEngine, Specialise};
 use dem_compiler::laws::CheckedLaw;
@@ -305,9 +307,63 @@ pub fn run(
 /// One side of a comparison: the scene, its checked laws and time step.
 pub type Variant<'a> = (&'a Scene, &'a [CheckedLaw], f64);
 
+/// Steps per slice of an interleaved comparison: short against the minutes over which a
+/// shared machine's speed drifts, long against the cost of a switch (each side's state
+/// comes back into the cache).
+pub const SLICE_STEPS: u64 = 100;
+
+/// What one interleaved run of both sides measured: per side, seconds spent stepping,
+/// contacts and particles at the end.
+struct Interleaved {
+    seconds: [f64; 2],
+    contacts: [usize; 2],
+    particles: [usize; 2],
+}
+
+/// Both sides stepped `steps` times each in slices of [`SLICE_STEPS`], taking turns (which
+/// side goes first alternates), each side's stepping timed on its own. *Why:* on a shared
+/// machine whose speed changes by half within minutes, runs one after the other (a whole
+/// run of the case, then one of the baseline) compared the two at different speeds; slices
+/// of a fraction of a second see the same machine.
+fn interleaved_run(
+    sides: [(&Scene, Vec<ContactLaw>, f64); 2],
+    base: &Path,
+    steps: u64,
+    pool: &rayon::ThreadPool,
+) -> Result<Interleaved, String> {
+    pool.install(|| {
+        let [(sa, la, da), (sb, lb, db)] = sides;
+        let mut sims = [
+            dem_runtime::Simulation::new(sa, la, da, base).map_err(|e| e.to_string())?,
+            dem_runtime::Simulation::new(sb, lb, db, base).map_err(|e| e.to_string())?,
+        ];
+        let mut seconds = [0.0f64; 2];
+        let mut done = 0;
+        let mut turn = 0;
+        while done < steps {
+            let n = SLICE_STEPS.min(steps - done);
+            for k in [turn, 1 - turn] {
+                let t = Instant::now();
+                for _ in 0..n {
+                    sims[k].step().map_err(|e| e.to_string())?;
+                }
+                seconds[k] += t.elapsed().as_secs_f64();
+            }
+            done += n;
+            turn = 1 - turn;
+        }
+        Ok(Interleaved {
+            seconds,
+            contacts: [sims[0].contacts().len(), sims[1].contacts().len()],
+            particles: [sims[0].particles().len(), sims[1].particles().len()],
+        })
+    })
+}
+
 /// The case against its baseline (the same case under further overrides, named `label`):
-/// alternating runs of `o.steps` steps with JIT-compiled laws; prints each side's median
-/// particle-steps/s and the ratio case / baseline.
+/// `o.repeat` runs of `o.steps` steps of both sides with JIT-compiled laws, interleaved in
+/// slices ([`interleaved_run`]); prints each side's median particle-steps/s and the median
+/// of the runs' ratios case / baseline.
 pub fn compare(
     case: Variant,
     baseline: Variant,
@@ -321,43 +377,51 @@ pub fn compare(
     }
     let pool = builder.build().map_err(|e| e.to_string())?;
     let threads = pool.current_num_threads();
-    let sides = [("case", case), ("baseline", baseline)];
     let mut rates: Vec<Vec<f64>> = vec![vec![]; 2];
-    let mut contacts = [0usize; 2];
-    let mut particles = [0usize; 2];
+    let mut ratios = vec![];
+    let mut last = None;
     for rep in 0..o.repeat.max(1) {
-        for (v, (name, (scene, laws, dt))) in sides.iter().enumerate() {
-            let laws = assemble(scene, laws, LawEngine::Jit, Specialise::PerPair)
-                .map_err(|e| e.to_string())?
-                .laws;
-            let (t, c, np) = time_run(scene, laws, *dt, base, o.steps, &pool)?;
-            contacts[v] = c.len();
-            particles[v] = np;
-            let rate = np as f64 * o.steps as f64 / t;
+        let laws = |(scene, laws, _): Variant| {
+            assemble(scene, laws, LawEngine::Jit, Specialise::PerPair)
+                .map(|a| a.laws)
+                .map_err(|e| e.to_string())
+        };
+        let sides = [
+            (case.0, laws(case)?, case.2),
+            (baseline.0, laws(baseline)?, baseline.2),
+        ];
+        let r = interleaved_run(sides, base, o.steps, &pool)?;
+        let rate = |k: usize| r.particles[k] as f64 * o.steps as f64 / r.seconds[k];
+        for (k, name) in ["case", "baseline"].iter().enumerate() {
             eprintln!(
-                "  run {}/{} {name:<8} {t:.3} s  {rate:.3e} particle-steps/s",
+                "  run {}/{} {name:<8} {:.3} s  {:.3e} particle-steps/s",
                 rep + 1,
-                o.repeat.max(1)
+                o.repeat.max(1),
+                r.seconds[k],
+                rate(k)
             );
-            rates[v].push(rate);
+            rates[k].push(rate(k));
         }
+        ratios.push(rate(0) / rate(1));
+        last = Some(r);
     }
     let med: Vec<f64> = rates.iter_mut().map(|r| median(r)).collect();
+    let last = last.ok_or("no run")?;
     println!(
-        "{}: {} steps, {threads} threads, median of {} alternating runs",
+        "{}: {} steps, {threads} threads, median of {} runs (case and baseline interleaved in slices of {SLICE_STEPS} steps)",
         case.0.name,
         o.steps,
         o.repeat.max(1)
     );
-    for (v, (name, _)) in sides.iter().enumerate() {
+    for (k, name) in ["case", "baseline"].iter().enumerate() {
         println!(
             "  {name:<8} {:>10.3e} particle-steps/s  ({} particles, {} contacts at the end)",
-            med[v], particles[v], contacts[v]
+            med[k], last.particles[k], last.contacts[k]
         );
     }
     println!(
         "  case / baseline ({label}): {:.3}× the baseline's particle-steps/s",
-        med[0] / med[1]
+        median(&mut ratios)
     );
     Ok(())
 }

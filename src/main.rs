@@ -102,7 +102,8 @@ enum Command {
         #[arg(long = "set", value_name = "NAME=VALUE")]
         set: Vec<String>,
         /// Instead of the law variants, compare the case with itself under these further
-        /// overrides (the baseline), alternating runs: e.g. `--baseline aspect=1`.
+        /// overrides (the baseline), both stepped in interleaved slices: e.g.
+        /// `--baseline aspect=1`.
         #[arg(long = "baseline", value_name = "NAME=VALUE")]
         baseline: Vec<String>,
     },

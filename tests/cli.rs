@@ -294,3 +294,62 @@ fn simd_levels_give_the_same_bits() {
     assert_eq!(run(Some("off")), auto);
     assert_eq!(run(Some("avx")), auto);
 }
+
+/// `dem bench --baseline` steps the case and its baseline in interleaved slices (here two:
+/// 100 steps and 50) and prints both rates and their ratio; particle counts are those of the
+/// overrides, so the two sides really are different scenes.
+#[test]
+fn bench_against_a_baseline_prints_both_rates_and_the_ratio() {
+    let out = dem()
+        .arg("bench")
+        .arg(root().join("cases/settle_ellipsoids.dem"))
+        .args([
+            "--set",
+            "count=60",
+            "--baseline",
+            "aspect=1",
+            "--steps",
+            "150",
+        ])
+        .args(["--repeat", "1", "--threads", "1"])
+        .output()
+        .expect("runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("150 steps, 1 threads, median of 1 runs (case and baseline interleaved in slices of 100 steps)"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("case / baseline (aspect=1): "), "{stdout}");
+    for side in ["case", "baseline"] {
+        let line = stdout
+            .lines()
+            .find(|l| l.trim_start().starts_with(&format!("{side} ")))
+            .unwrap_or_else(|| panic!("no {side} line in {stdout}"));
+        assert!(line.contains("(60 particles,"), "{line}");
+        let rate: f64 = line
+            .split_whitespace()
+            .nth(1)
+            .and_then(|r| r.parse().ok())
+            .unwrap_or_else(|| panic!("no rate in {line}"));
+        assert!(rate > 0.0 && rate.is_finite(), "{line}");
+    }
+}
+
+/// A baseline override that names no parameter is refused with the parameter's name.
+#[test]
+fn bench_with_an_unknown_baseline_parameter_fails_clearly() {
+    let out = dem()
+        .arg("bench")
+        .arg(root().join("cases/settle_ellipsoids.dem"))
+        .args(["--baseline", "no_such_param=1", "--steps", "10"])
+        .output()
+        .expect("runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains("no_such_param"), "{stderr}");
+}
