@@ -3,13 +3,13 @@
 //! - law compile times: lowering plus code generation of every stdlib law, alone and all in
 //!   one module;
 //! - the same case stepped with its contact laws JIT-compiled, hand-written in Rust behind the
-//!   same C ABI (the runtime's reference kernels, where the law has one), and interpreted.
-//!   Runs alternate between the variants, so that drift on a shared machine hits all alike,
-//!   and the figures are ratios against the JIT measured in the same invocation;
+//!   same C ABI (the runtime's reference kernels, where the law has one), and interpreted,
+//!   as ratios against the JIT measured in the same invocation;
 //! - with `--baseline NAME=VALUE`, the case against itself under further overrides (say
-//!   ellipsoids against spheres, `aspect=1`), as a ratio of particle-steps/s: both sides
-//!   live side by side and take turns in slices of a hundred steps, so that both see the
-//!   machine at the same speed.
+//!   ellipsoids against spheres, `aspect=1`), as a ratio of particle-steps/s.
+//!
+//! The simulations compared live side by side and take turns in slices of a hundred steps
+//! ([`SLICE_STEPS`]), so that drift on a shared machine hits all alike.
 
 use dem_compiler::kernels::{assemble, LawEngine, Specialise};
 use dem_compiler::laws::CheckedLaw;
@@ -147,28 +147,6 @@ fn kernel_times(
     out
 }
 
-/// One timed run: build the simulation, step it `steps` times; returns (seconds, contacts,
-/// particles).
-fn time_run(
-    scene: &Scene,
-    laws: Vec<ContactLaw>,
-    dt: f64,
-    base: &Path,
-    steps: u64,
-    pool: &rayon::ThreadPool,
-) -> Result<(f64, Vec<dem_runtime::contact::ContactGeom>, usize), String> {
-    pool.install(|| {
-        let mut sim =
-            dem_runtime::Simulation::new(scene, laws, dt, base).map_err(|e| e.to_string())?;
-        let t = Instant::now();
-        for _ in 0..steps {
-            sim.step().map_err(|e| e.to_string())?;
-        }
-        let el = t.elapsed().as_secs_f64();
-        Ok((el, sim.contacts().to_vec(), sim.particles().len()))
-    })
-}
-
 /// Runs the benchmark of a checked case and prints the figures.
 pub fn run(
     scene: &Scene,
@@ -209,7 +187,8 @@ pub fn run(
     let mut times: Vec<Vec<f64>> = vec![vec![]; variants.len()];
     let mut contacts = vec![];
     for rep in 0..o.repeat.max(1) {
-        for (v, name) in variants.iter().enumerate() {
+        let mut sides = Vec::with_capacity(variants.len());
+        for name in &variants {
             let laws = match *name {
                 "jit" => {
                     assemble(scene, laws, LawEngine::Jit, Specialise::PerPair)
@@ -223,16 +202,24 @@ pub fn run(
                 }
                 _ => native(scene).ok_or("no native kernels")?,
             };
-            let (t, c, np) = time_run(scene, laws, dt, base, o.steps, &pool)?;
-            contacts = c;
-            particles = np;
-            eprintln!("  run {}/{} {name:<7} {:.3} s", rep + 1, o.repeat.max(1), t);
-            times[v].push(t);
+            sides.push((scene, laws, dt));
         }
+        let mut r = interleaved_run(sides, base, o.steps, &pool)?;
+        for (v, name) in variants.iter().enumerate() {
+            eprintln!(
+                "  run {}/{} {name:<7} {:.3} s",
+                rep + 1,
+                o.repeat.max(1),
+                r.seconds[v]
+            );
+            times[v].push(r.seconds[v]);
+        }
+        particles = r.particles[0];
+        contacts = std::mem::take(&mut r.contacts[0]);
     }
     let med: Vec<f64> = times.iter_mut().map(|t| median(t)).collect();
     println!(
-        "{}: {particles} particles, {} steps, {threads} threads, {} contacts at the end; median of {} runs",
+        "{}: {particles} particles, {} steps, {threads} threads, {} contacts at the end; median of {} runs (the variants interleaved in slices of {SLICE_STEPS} steps)",
         scene.name,
         o.steps,
         contacts.len(),
@@ -312,50 +299,51 @@ pub type Variant<'a> = (&'a Scene, &'a [CheckedLaw], f64);
 /// comes back into the cache).
 pub const SLICE_STEPS: u64 = 100;
 
-/// What one interleaved run of both sides measured: per side, seconds spent stepping,
-/// contacts and particles at the end.
+/// What one interleaved run measured, per side: seconds spent stepping, contacts and
+/// particles at the end.
 struct Interleaved {
-    seconds: [f64; 2],
-    contacts: [usize; 2],
-    particles: [usize; 2],
+    seconds: Vec<f64>,
+    contacts: Vec<Vec<dem_runtime::contact::ContactGeom>>,
+    particles: Vec<usize>,
 }
 
-/// Both sides stepped `steps` times each in slices of [`SLICE_STEPS`], taking turns (which
-/// side goes first alternates), each side's stepping timed on its own. *Why:* on a shared
-/// machine whose speed changes by half within minutes, runs one after the other (a whole
-/// run of the case, then one of the baseline) compared the two at different speeds; slices
-/// of a fraction of a second see the same machine.
+/// Every side stepped `steps` times in slices of [`SLICE_STEPS`], taking turns (which side
+/// goes first rotates), each side's stepping timed on its own. *Why:* on a shared machine
+/// whose speed changes by half within minutes, whole runs one after the other compared the
+/// sides at different speeds; slices of a fraction of a second see the same machine.
 fn interleaved_run(
-    sides: [(&Scene, Vec<ContactLaw>, f64); 2],
+    sides: Vec<(&Scene, Vec<ContactLaw>, f64)>,
     base: &Path,
     steps: u64,
     pool: &rayon::ThreadPool,
 ) -> Result<Interleaved, String> {
     pool.install(|| {
-        let [(sa, la, da), (sb, lb, db)] = sides;
-        let mut sims = [
-            dem_runtime::Simulation::new(sa, la, da, base).map_err(|e| e.to_string())?,
-            dem_runtime::Simulation::new(sb, lb, db, base).map_err(|e| e.to_string())?,
-        ];
-        let mut seconds = [0.0f64; 2];
+        let mut sims = Vec::with_capacity(sides.len());
+        for (scene, laws, dt) in sides {
+            sims.push(
+                dem_runtime::Simulation::new(scene, laws, dt, base).map_err(|e| e.to_string())?,
+            );
+        }
+        let n = sims.len();
+        let mut seconds = vec![0.0f64; n];
         let mut done = 0;
-        let mut turn = 0;
+        let mut first = 0;
         while done < steps {
-            let n = SLICE_STEPS.min(steps - done);
-            for k in [turn, 1 - turn] {
+            let len = SLICE_STEPS.min(steps - done);
+            for k in (0..n).map(|k| (first + k) % n) {
                 let t = Instant::now();
-                for _ in 0..n {
+                for _ in 0..len {
                     sims[k].step().map_err(|e| e.to_string())?;
                 }
                 seconds[k] += t.elapsed().as_secs_f64();
             }
-            done += n;
-            turn = 1 - turn;
+            done += len;
+            first = (first + 1) % n.max(1);
         }
         Ok(Interleaved {
             seconds,
-            contacts: [sims[0].contacts().len(), sims[1].contacts().len()],
-            particles: [sims[0].particles().len(), sims[1].particles().len()],
+            contacts: sims.iter().map(|s| s.contacts().to_vec()).collect(),
+            particles: sims.iter().map(|s| s.particles().len()).collect(),
         })
     })
 }
@@ -386,7 +374,7 @@ pub fn compare(
                 .map(|a| a.laws)
                 .map_err(|e| e.to_string())
         };
-        let sides = [
+        let sides = vec![
             (case.0, laws(case)?, case.2),
             (baseline.0, laws(baseline)?, baseline.2),
         ];
@@ -416,7 +404,9 @@ pub fn compare(
     for (k, name) in ["case", "baseline"].iter().enumerate() {
         println!(
             "  {name:<8} {:>10.3e} particle-steps/s  ({} particles, {} contacts at the end)",
-            med[k], last.particles[k], last.contacts[k]
+            med[k],
+            last.particles[k],
+            last.contacts[k].len()
         );
     }
     println!(

@@ -353,3 +353,36 @@ fn bench_with_an_unknown_baseline_parameter_fails_clearly() {
     assert!(!out.status.success());
     assert!(stderr.contains("no_such_param"), "{stderr}");
 }
+
+/// `dem bench` without a baseline steps the JIT-compiled laws and the hand-written kernels
+/// side by side (interleaved) and reports both against the JIT.
+#[test]
+fn bench_of_the_law_variants_reports_jit_and_native() {
+    let out = dem()
+        .arg("bench")
+        .arg(root().join("cases/settle_ellipsoids.dem"))
+        .args(["--set", "count=60", "--steps", "150", "--repeat", "1"])
+        .args(["--threads", "1"])
+        .output()
+        .expect("runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("60 particles, 150 steps, 1 threads")
+            && stdout.contains("(the variants interleaved in slices of 100 steps)"),
+        "{stdout}"
+    );
+    let line = |name: &str| {
+        stdout
+            .lines()
+            .find(|l| l.trim_start().starts_with(&format!("{name} ")))
+            .unwrap_or_else(|| panic!("no {name} line in {stdout}"))
+            .to_string()
+    };
+    assert!(line("jit").ends_with("1.000× the JIT's time"), "{stdout}");
+    assert!(line("native").contains("particle-steps/s"), "{stdout}");
+}
