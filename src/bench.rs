@@ -30,12 +30,14 @@ pub struct BenchOptions {
     pub interp: bool,
 }
 
+/// The median (of an even count, the mean of the middle two; NaN for none).
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
-    if v.is_empty() {
-        f64::NAN
-    } else {
-        v[v.len() / 2]
+    let n = v.len();
+    match n {
+        0 => f64::NAN,
+        _ if n % 2 == 1 => v[n / 2],
+        _ => 0.5 * (v[n / 2 - 1] + v[n / 2]),
     }
 }
 
@@ -414,4 +416,18 @@ pub fn compare(
         median(&mut ratios)
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::median;
+
+    #[test]
+    fn median_of_odd_and_even_counts() {
+        assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
+        // Two runs: their mean, not the larger one.
+        assert_eq!(median(&mut [0.2083, 0.2064]), 0.5 * (0.2064 + 0.2083));
+        assert_eq!(median(&mut [4.0, 1.0, 3.0, 2.0]), 2.5);
+        assert!(median(&mut []).is_nan());
+    }
 }
