@@ -295,41 +295,55 @@ fn simd_levels_give_the_same_bits() {
     assert_eq!(run(Some("avx")), auto);
 }
 
-/// `dem bench --baseline` steps the case and its baseline in interleaved slices (here two:
-/// 100 steps and 50) and prints both rates and their ratio; particle counts are those of the
-/// overrides, so the two sides really are different scenes.
-#[test]
-fn bench_against_a_baseline_prints_both_rates_and_the_ratio() {
+/// `dem bench cases/settle_ellipsoids.dem ARGS`, which must succeed: its stdout.
+fn bench_ellipsoids(args: &[&str]) -> String {
     let out = dem()
         .arg("bench")
         .arg(root().join("cases/settle_ellipsoids.dem"))
-        .args([
-            "--set",
-            "count=60",
-            "--baseline",
-            "aspect=1",
-            "--steps",
-            "150",
-        ])
-        .args(["--repeat", "1", "--threads", "1"])
+        .args(args)
         .output()
         .expect("runs");
-    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
     assert!(
         out.status.success(),
         "{stdout}{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    stdout
+}
+
+/// The line of a bench report that starts with `name` (after its indent).
+fn report_line<'a>(stdout: &'a str, name: &str) -> &'a str {
+    stdout
+        .lines()
+        .find(|l| l.trim_start().starts_with(&format!("{name} ")))
+        .unwrap_or_else(|| panic!("no {name} line in {stdout}"))
+}
+
+/// `dem bench --baseline` steps the case and its baseline in interleaved slices (here two:
+/// 100 steps and 50) and prints both rates and their ratio; particle counts are those of the
+/// overrides, so the two sides really are different scenes.
+#[test]
+fn bench_against_a_baseline_prints_both_rates_and_the_ratio() {
+    let stdout = bench_ellipsoids(&[
+        "--set",
+        "count=60",
+        "--baseline",
+        "aspect=1",
+        "--steps",
+        "150",
+        "--repeat",
+        "1",
+        "--threads",
+        "1",
+    ]);
     assert!(
         stdout.contains("150 steps, 1 threads, median of 1 runs (case and baseline interleaved in slices of 100 steps)"),
         "{stdout}"
     );
     assert!(stdout.contains("case / baseline (aspect=1): "), "{stdout}");
     for side in ["case", "baseline"] {
-        let line = stdout
-            .lines()
-            .find(|l| l.trim_start().starts_with(&format!("{side} ")))
-            .unwrap_or_else(|| panic!("no {side} line in {stdout}"));
+        let line = report_line(&stdout, side);
         assert!(line.contains("(60 particles,"), "{line}");
         let rate: f64 = line
             .split_whitespace()
@@ -358,31 +372,27 @@ fn bench_with_an_unknown_baseline_parameter_fails_clearly() {
 /// side by side (interleaved) and reports both against the JIT.
 #[test]
 fn bench_of_the_law_variants_reports_jit_and_native() {
-    let out = dem()
-        .arg("bench")
-        .arg(root().join("cases/settle_ellipsoids.dem"))
-        .args(["--set", "count=60", "--steps", "150", "--repeat", "1"])
-        .args(["--threads", "1"])
-        .output()
-        .expect("runs");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{stdout}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let stdout = bench_ellipsoids(&[
+        "--set",
+        "count=60",
+        "--steps",
+        "150",
+        "--repeat",
+        "1",
+        "--threads",
+        "1",
+    ]);
     assert!(
         stdout.contains("60 particles, 150 steps, 1 threads")
             && stdout.contains("(the variants interleaved in slices of 100 steps)"),
         "{stdout}"
     );
-    let line = |name: &str| {
-        stdout
-            .lines()
-            .find(|l| l.trim_start().starts_with(&format!("{name} ")))
-            .unwrap_or_else(|| panic!("no {name} line in {stdout}"))
-            .to_string()
-    };
-    assert!(line("jit").ends_with("1.000× the JIT's time"), "{stdout}");
-    assert!(line("native").contains("particle-steps/s"), "{stdout}");
+    assert!(
+        report_line(&stdout, "jit").ends_with("1.000× the JIT's time"),
+        "{stdout}"
+    );
+    assert!(
+        report_line(&stdout, "native").contains("particle-steps/s"),
+        "{stdout}"
+    );
 }
