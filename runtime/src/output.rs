@@ -2,7 +2,8 @@
 //! as VTK PolyData (`.vtp` plus their own `.pvd` series), and CSV time series of recorded
 //! quantities.
 //!
-//! Frames hold one VTK_VERTEX point per collision sphere (a clump shows as its spheres), with
+//! Frames hold their arrays in VTK's inline binary form (base64 of the exact little-endian
+//! values) and one VTK_VERTEX point per collision sphere (a clump shows as its spheres), with
 //! the owning particle's id, group, radius, velocity, angular velocity, orientation (unit
 //! quaternion w, x, y, z of the shape frame as written in the case) and rotation tensor
 //! (row-major), and the contact force on the particle; an ellipsoid or superquadric is one
@@ -103,6 +104,107 @@ fn push_array<F: Fn(&mut String, usize)>(
         s.push('\n');
     }
     s.push_str("</DataArray>\n");
+}
+
+/// A value a binary VTK array holds: its VTK type name and its little-endian bytes.
+trait VtkValue: Copy {
+    /// The `type` attribute of its arrays.
+    const TYPE: &'static str;
+    /// Appends its little-endian bytes.
+    fn put(self, out: &mut Vec<u8>);
+}
+
+macro_rules! vtk_value {
+    ($t:ty, $name:literal) => {
+        impl VtkValue for $t {
+            const TYPE: &'static str = $name;
+            #[inline]
+            fn put(self, out: &mut Vec<u8>) {
+                out.extend_from_slice(&self.to_le_bytes());
+            }
+        }
+    };
+}
+vtk_value!(f64, "Float64");
+vtk_value!(i64, "Int64");
+vtk_value!(i32, "Int32");
+vtk_value!(u8, "UInt8");
+
+const BASE64: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+
+/// Appends the base64 encoding (RFC 4648, with `=` padding) of `bytes` to `s`.
+fn push_base64(s: &mut String, bytes: &[u8]) {
+    let mut out = Vec::with_capacity(bytes.len().div_ceil(3) * 4);
+    let mut chunks = bytes.chunks_exact(3);
+    for c in &mut chunks {
+        let v = (c[0] as u32) << 16 | (c[1] as u32) << 8 | c[2] as u32;
+        out.extend_from_slice(&[
+            BASE64[(v >> 18) as usize & 63],
+            BASE64[(v >> 12) as usize & 63],
+            BASE64[(v >> 6) as usize & 63],
+            BASE64[v as usize & 63],
+        ]);
+    }
+    match *chunks.remainder() {
+        [a] => {
+            let v = (a as u32) << 16;
+            out.extend_from_slice(&[
+                BASE64[(v >> 18) as usize],
+                BASE64[(v >> 12) as usize & 63],
+                b'=',
+                b'=',
+            ]);
+        }
+        [a, b] => {
+            let v = (a as u32) << 16 | (b as u32) << 8;
+            out.extend_from_slice(&[
+                BASE64[(v >> 18) as usize],
+                BASE64[(v >> 12) as usize & 63],
+                BASE64[(v >> 6) as usize & 63],
+                b'=',
+            ]);
+        }
+        _ => {}
+    }
+    // Only ASCII bytes were pushed.
+    s.push_str(std::str::from_utf8(&out).unwrap_or_default());
+}
+
+/// A `DataArray` in VTK's inline binary form (`format="binary"`) of `n` tuples of `comps`
+/// values of type `T`, which `f(i, out)` appends for tuple `i` (through [`VtkValue::put`]):
+/// the array's byte count as the file's `UInt64` header, then the values, each base64-encoded
+/// on its own (VTK's readers decode the header as a block of its own). *Why binary:* the
+/// exact bits of every value in about two thirds of the bytes of the shortest decimal text,
+/// and no number formatting, which took most of a frame's time (about 45 ms of 50 for
+/// 20 000 spheres).
+fn push_binary<T: VtkValue>(
+    s: &mut String,
+    name: &str,
+    comps: usize,
+    n: usize,
+    bytes: &mut Vec<u8>,
+    mut f: impl FnMut(usize, &mut Vec<u8>),
+) {
+    let _ = writeln!(
+        s,
+        "<DataArray type=\"{}\" Name=\"{name}\" NumberOfComponents=\"{comps}\" format=\"binary\">",
+        T::TYPE
+    );
+    bytes.clear();
+    for i in 0..n {
+        f(i, bytes);
+    }
+    push_base64(s, &(bytes.len() as u64).to_le_bytes());
+    push_base64(s, bytes);
+    s.push_str("\n</DataArray>\n");
+}
+
+/// Appends the three components of `v`.
+#[inline]
+fn put3(v: Vec3, out: &mut Vec<u8>) {
+    v.x.put(out);
+    v.y.put(out);
+    v.z.put(out);
 }
 
 fn pvd_text(entries: &[(f64, String)]) -> String {
@@ -394,7 +496,8 @@ pub fn walls_vtp_text(view: &WallsView<'_>) -> String {
     t
 }
 
-/// The surfaces of the polyhedron particles as VTK XML polydata: one polygon per face, in
+/// The surfaces of the polyhedron particles as VTK XML polydata (arrays in inline binary
+/// form): one polygon per face, in
 /// world coordinates, with the particle's id and group per face (ParaView shows the real
 /// shapes; the `.vtu` frame has their centres and orientations).
 pub fn polyhedra_vtp_text(p: &Particles, shapes: &[ShapeInfo]) -> String {
@@ -418,41 +521,34 @@ pub fn polyhedra_vtp_text(p: &Particles, shapes: &[ShapeInfo]) -> String {
     }
     let np = points.len();
     let nc = polys.len();
-    let mut t = String::with_capacity(256 + np * 60 + nc * 40);
+    let mut t = String::with_capacity(1024 + np * 36 + nc * 60);
     let _ = writeln!(
         t,
         "<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n<PolyData>\n<Piece NumberOfPoints=\"{np}\" NumberOfVerts=\"0\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"{nc}\">"
     );
+    let mut b = Vec::with_capacity(np * 24);
     t.push_str("<CellData Scalars=\"id\">\n");
-    push_array(&mut t, "Int64", "id", 1, nc, |t, i| {
-        let _ = write!(t, "{}", p.id[owner[i]]);
+    push_binary::<i64>(&mut t, "id", 1, nc, &mut b, |i, b| {
+        (p.id[owner[i]] as i64).put(b)
     });
-    push_array(&mut t, "Int32", "group", 1, nc, |t, i| {
-        let _ = write!(t, "{}", p.group[owner[i]]);
+    push_binary::<i32>(&mut t, "group", 1, nc, &mut b, |i, b| {
+        (p.group[owner[i]] as i32).put(b)
     });
     t.push_str("</CellData>\n<Points>\n");
-    push_array(&mut t, "Float64", "position", 3, np, |t, i| {
-        let v = points[i];
-        let _ = write!(t, "{} {} {}", v.x, v.y, v.z);
-    });
+    push_binary::<f64>(&mut t, "position", 3, np, &mut b, |i, b| put3(points[i], b));
     t.push_str("</Points>\n<Polys>\n");
-    push_array(&mut t, "Int64", "connectivity", 1, nc, |t, i| {
-        let (first, lp) = polys[i];
-        for (k, v) in lp.iter().enumerate() {
-            if k > 0 {
-                t.push(' ');
-            }
-            let _ = write!(t, "{}", first + *v as usize);
-        }
+    // The connectivity array lists every polygon's vertices one after the other.
+    let nv: usize = polys.iter().map(|(_, lp)| lp.len()).sum();
+    let mut flat = polys
+        .iter()
+        .flat_map(|&(first, lp)| lp.iter().map(move |v| (first + *v as usize) as i64));
+    push_binary::<i64>(&mut t, "connectivity", 1, nv, &mut b, |_, b| {
+        flat.next().unwrap_or_default().put(b)
     });
-    let mut offsets = Vec::with_capacity(nc);
     let mut end = 0;
-    for (_, lp) in &polys {
-        end += lp.len();
-        offsets.push(end);
-    }
-    push_array(&mut t, "Int64", "offsets", 1, nc, |t, i| {
-        let _ = write!(t, "{}", offsets[i]);
+    push_binary::<i64>(&mut t, "offsets", 1, nc, &mut b, |i, b| {
+        end += polys[i].1.len();
+        (end as i64).put(b)
     });
     t.push_str("</Polys>\n</Piece>\n</PolyData>\n</VTKFile>\n");
     t
@@ -465,10 +561,11 @@ fn xml_escape(s: &str) -> String {
         .replace('>', "&gt;")
 }
 
-/// The text of one `.vtu` frame (ASCII VTK XML UnstructuredGrid).
+/// The text of one `.vtu` frame (VTK XML UnstructuredGrid, arrays in inline binary form).
 pub fn vtu_text(p: &Particles, s: &Spheres, shapes: &[ShapeInfo]) -> String {
     let n = s.len();
-    let mut t = String::with_capacity(256 + n * 400);
+    // Base64 of a point's 33 values (8 bytes each) and the XML around them.
+    let mut t = String::with_capacity(2048 + n * 360);
     let _ = writeln!(
         t,
         "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n<UnstructuredGrid>\n<Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">"
@@ -479,66 +576,55 @@ pub fn vtu_text(p: &Particles, s: &Spheres, shapes: &[ShapeInfo]) -> String {
         let o = owner(i);
         p.quat[o].compose(shapes[p.shape[o] as usize].body_to_shape.conj())
     };
-    push_array(&mut t, "Int64", "id", 1, n, |t, i| {
-        let _ = write!(t, "{}", p.id[owner(i)]);
+    let mut b = Vec::with_capacity(n * 72);
+    push_binary::<i64>(&mut t, "id", 1, n, &mut b, |i, b| {
+        (p.id[owner(i)] as i64).put(b)
     });
-    push_array(&mut t, "Int32", "group", 1, n, |t, i| {
-        let _ = write!(t, "{}", p.group[owner(i)]);
+    push_binary::<i32>(&mut t, "group", 1, n, &mut b, |i, b| {
+        (p.group[owner(i)] as i32).put(b)
     });
-    push_array(&mut t, "Float64", "radius", 1, n, |t, i| {
-        let _ = write!(t, "{}", s.radius[i]);
+    push_binary::<f64>(&mut t, "radius", 1, n, &mut b, |i, b| s.radius[i].put(b));
+    push_binary::<f64>(&mut t, "velocity", 3, n, &mut b, |i, b| {
+        put3(p.vel[owner(i)], b)
     });
-    let vec3 = |t: &mut String, v: crate::math::Vec3| {
-        let _ = write!(t, "{} {} {}", v.x, v.y, v.z);
-    };
-    push_array(&mut t, "Float64", "velocity", 3, n, |t, i| {
-        vec3(t, p.vel[owner(i)])
+    push_binary::<f64>(&mut t, "angular_velocity", 3, n, &mut b, |i, b| {
+        put3(p.omega[owner(i)], b)
     });
-    push_array(&mut t, "Float64", "angular_velocity", 3, n, |t, i| {
-        vec3(t, p.omega[owner(i)])
-    });
-    push_array(&mut t, "Float64", "orientation", 4, n, |t, i| {
+    push_binary::<f64>(&mut t, "orientation", 4, n, &mut b, |i, b| {
         let q = shape_q(i);
-        let _ = write!(t, "{} {} {} {}", q.w, q.x, q.y, q.z);
+        [q.w, q.x, q.y, q.z].into_iter().for_each(|v| v.put(b));
     });
-    push_array(&mut t, "Float64", "rotation", 9, n, |t, i| {
+    push_binary::<f64>(&mut t, "rotation", 9, n, &mut b, |i, b| {
         let m = shape_q(i).to_matrix();
-        let _ = write!(
-            t,
-            "{} {} {} {} {} {} {} {} {}",
-            m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2]
-        );
+        m.into_iter().flatten().for_each(|v| v.put(b));
     });
-    push_array(&mut t, "Float64", "force", 3, n, |t, i| {
-        vec3(t, p.force[owner(i)])
+    push_binary::<f64>(&mut t, "force", 3, n, &mut b, |i, b| {
+        put3(p.force[owner(i)], b)
     });
     // With ellipsoids or superquadrics, their semi-axes and blockiness (spheres as (r, r, r)
     // and (2, 2)): with `rotation`, what a tensor or superquadric glyph needs.
     if shapes.iter().any(|sh| sh.exact.is_some()) {
         let exact = |i: usize| shapes[p.shape[owner(i)] as usize].exact;
-        push_array(&mut t, "Float64", "semi_axes", 3, n, |t, i| {
-            match exact(i) {
-                Some(sq) => vec3(t, sq.semi_axes),
-                None => vec3(t, Vec3::new(s.radius[i], s.radius[i], s.radius[i])),
-            }
+        push_binary::<f64>(&mut t, "semi_axes", 3, n, &mut b, |i, b| match exact(i) {
+            Some(sq) => put3(sq.semi_axes, b),
+            None => put3(Vec3::new(s.radius[i], s.radius[i], s.radius[i]), b),
         });
-        push_array(&mut t, "Float64", "blockiness", 2, n, |t, i| {
+        push_binary::<f64>(&mut t, "blockiness", 2, n, &mut b, |i, b| {
             let (n1, n2) = exact(i).map_or((2.0, 2.0), |sq| (sq.n1, sq.n2));
-            let _ = write!(t, "{n1} {n2}");
+            n1.put(b);
+            n2.put(b);
         });
     }
     t.push_str("</PointData>\n<Points>\n");
-    push_array(&mut t, "Float64", "position", 3, n, |t, i| {
-        vec3(t, s.pos[i])
-    });
+    push_binary::<f64>(&mut t, "position", 3, n, &mut b, |i, b| put3(s.pos[i], b));
     t.push_str("</Points>\n<Cells>\n");
-    push_array(&mut t, "Int64", "connectivity", 1, n, |t, i| {
-        let _ = write!(t, "{i}");
+    push_binary::<i64>(&mut t, "connectivity", 1, n, &mut b, |i, b| {
+        (i as i64).put(b)
     });
-    push_array(&mut t, "Int64", "offsets", 1, n, |t, i| {
-        let _ = write!(t, "{}", i + 1);
+    push_binary::<i64>(&mut t, "offsets", 1, n, &mut b, |i, b| {
+        (i as i64 + 1).put(b)
     });
-    push_array(&mut t, "UInt8", "types", 1, n, |t, _| t.push('1'));
+    push_binary::<u8>(&mut t, "types", 1, n, &mut b, |_, b| 1u8.put(b));
     t.push_str("</Cells>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
     t
 }
@@ -634,5 +720,54 @@ impl CsvRecord {
         self.flushed_len = Some(self.text.len());
         self.last_flush = Some(Instant::now());
         Ok(first)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The test vectors of RFC 4648 §10.
+    #[test]
+    fn base64_matches_rfc_4648() {
+        for (raw, enc) in [
+            ("", ""),
+            ("f", "Zg=="),
+            ("fo", "Zm8="),
+            ("foo", "Zm9v"),
+            ("foob", "Zm9vYg=="),
+            ("fooba", "Zm9vYmE="),
+            ("foobar", "Zm9vYmFy"),
+        ] {
+            let mut s = String::new();
+            push_base64(&mut s, raw.as_bytes());
+            assert_eq!(s, enc, "{raw:?}");
+        }
+        // Every byte value, through the 6-bit alphabet's ends.
+        let mut s = String::new();
+        push_base64(&mut s, &[0xff, 0xfe, 0x00]);
+        assert_eq!(s, "//4A");
+    }
+
+    /// A binary array: its header is the byte count (8 bytes, UInt64, little-endian) encoded
+    /// on its own, then the values' little-endian bytes.
+    #[test]
+    fn binary_array_has_a_separate_byte_count_header() {
+        let (mut s, mut b) = (String::new(), Vec::new());
+        push_binary::<f64>(&mut s, "x", 1, 2, &mut b, |i, b| (i as f64 + 1.0).put(b));
+        let mut header = String::new();
+        push_base64(&mut header, &16u64.to_le_bytes());
+        let mut data = String::new();
+        push_base64(
+            &mut data,
+            &[1.0f64.to_le_bytes(), 2.0f64.to_le_bytes()].concat(),
+        );
+        assert_eq!(
+            s,
+            format!(
+                "<DataArray type=\"Float64\" Name=\"x\" NumberOfComponents=\"1\" format=\"binary\">\n{header}{data}\n</DataArray>\n"
+            )
+        );
+        assert_eq!(header, "EAAAAAAAAAA=");
     }
 }

@@ -1,10 +1,11 @@
 """Load dem's VTK output with the real VTK readers (the `vtk` Python package).
 
-Usage: vtk_check.py FILE.pvd|FILE.vtu|FILE.vtp ...
+Usage: vtk_check.py [--values] FILE.pvd|FILE.vtu|FILE.vtp ...
 
 Each .pvd is parsed with VTK's XML parser and every data set it lists is loaded with the
 reader of its type; .vtu and .vtp files are loaded directly. Prints one JSON object per data
-set (file, type, points, cells, point and cell arrays with their component counts) and exits
+set (file, type, points, cells, point and cell arrays with their component counts; with
+`--values` also every point's coordinates and every point array's values, as read) and exits
 with status 1 if any reader reports an error or warning, or a file does not load.
 Used by runtime/tests/vtk_reader.rs; `.ci/run` installs the package (python3-vtk9).
 """
@@ -34,6 +35,20 @@ def arrays(data):
     return out
 
 
+def values(data):
+    out = {}
+    for i in range(data.GetNumberOfArrays()):
+        a = data.GetArray(i)
+        out[a.GetName()] = [
+            [a.GetComponent(t, c) for c in range(a.GetNumberOfComponents())]
+            for t in range(a.GetNumberOfTuples())
+        ]
+    return out
+
+
+WITH_VALUES = False
+
+
 def load(path, problems):
     readers = {
         ".vtu": vtk.vtkXMLUnstructuredGridReader,
@@ -60,7 +75,7 @@ def load(path, problems):
         problems.append(f"{path}: the VTK reader rejected it: {text.strip()[:500]}")
         return None
     cells = out.GetNumberOfCells()
-    return {
+    item = {
         "file": path,
         "type": out.GetClassName(),
         "points": out.GetNumberOfPoints(),
@@ -68,6 +83,11 @@ def load(path, problems):
         "point_arrays": arrays(out.GetPointData()),
         "cell_arrays": arrays(out.GetCellData()),
     }
+    if WITH_VALUES:
+        pts = out.GetPoints()
+        item["point_coords"] = [list(pts.GetPoint(k)) for k in range(out.GetNumberOfPoints())]
+        item["point_values"] = values(out.GetPointData())
+    return item
 
 
 def collection(path, problems):
@@ -111,6 +131,10 @@ def collection(path, problems):
 
 
 def main(paths):
+    global WITH_VALUES
+    if paths and paths[0] == "--values":
+        WITH_VALUES = True
+        paths = paths[1:]
     problems = []
     results = []
     for p in paths:

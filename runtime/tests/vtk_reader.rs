@@ -39,9 +39,24 @@ fn python_with_vtk() -> String {
 }
 
 fn check(py: &str, files: &[PathBuf]) -> (bool, Vec<serde_json::Value>, String) {
+    run_check(py, &[], files)
+}
+
+/// [`check`] with every point's coordinates and point array's values as read
+/// (`point_coords`, `point_values`).
+fn check_values(py: &str, files: &[PathBuf]) -> (bool, Vec<serde_json::Value>, String) {
+    run_check(py, &["--values"], files)
+}
+
+fn run_check(
+    py: &str,
+    flags: &[&str],
+    files: &[PathBuf],
+) -> (bool, Vec<serde_json::Value>, String) {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/vtk_check.py");
     let out = Command::new(py)
         .arg(script)
+        .args(flags)
         .args(files)
         .output()
         .expect("python runs");
@@ -207,6 +222,38 @@ fn vtk_frames_and_walls_load_in_the_vtk_reader() {
     files.dedup();
     assert_eq!(files.len(), 5, "a new walls file per frame: {files:?}");
 
+    // The values as the reader decodes them (binary arrays: the exact bits) are the state at
+    // the last frame, which is the end of the run.
+    let (ok, items, err) = check_values(&py, &[dir.join("vtk/run_000004.vtu")]);
+    assert!(ok, "{err}");
+    let last = &items[0];
+    let (p, s) = (sim.particles(), sim.spheres());
+    let num = |v: &serde_json::Value| v.as_f64().expect("a number");
+    let tuple = |v: &serde_json::Value| -> Vec<f64> {
+        v.as_array().expect("a tuple").iter().map(num).collect()
+    };
+    for k in 0..spheres {
+        let o = s.owner[k] as usize;
+        // A clump's sphere centres are formed again from its pose after the last frame
+        // (which can round one unit in the last place differently).
+        let pos = s.pos[k];
+        let read = tuple(&last["point_coords"][k]);
+        for (a, b) in read.iter().zip([pos.x, pos.y, pos.z]) {
+            assert!(
+                (a - b).abs() <= 2.0 * f64::EPSILON * b.abs(),
+                "sphere {k}: {read:?} {pos:?}"
+            );
+        }
+        let v = p.vel[o];
+        assert_eq!(
+            tuple(&last["point_values"]["velocity"][k]),
+            [v.x, v.y, v.z],
+            "sphere {k}"
+        );
+        assert_eq!(tuple(&last["point_values"]["radius"][k]), [s.radius[k]]);
+        assert_eq!(tuple(&last["point_values"]["id"][k]), [p.id[o] as f64]);
+    }
+
     // The check can fail: a truncated frame and a frame with a broken array are rejected.
     let good = std::fs::read_to_string(dir.join("vtk/run_000001.vtu")).unwrap();
     let cut = dir.join("cut.vtu");
@@ -214,15 +261,13 @@ fn vtk_frames_and_walls_load_in_the_vtk_reader() {
     let (ok, _, err) = check(&py, &[cut]);
     assert!(!ok, "a truncated file was accepted");
     assert!(err.contains("rejected"), "{err}");
+    // The velocity array without its values (its header still counts them all).
     let bent = dir.join("bent.vtu");
-    std::fs::write(
-        &bent,
-        good.replace(
-            "NumberOfComponents=\"3\" format=\"ascii\">",
-            "NumberOfComponents=\"3\" format=\"binary\">",
-        ),
-    )
-    .unwrap();
+    let at = good.find("Name=\"velocity\"").expect("a velocity array");
+    let from = at + good[at..].find('>').unwrap() + 2;
+    let to = from + good[from..].find('\n').unwrap();
+    let header = 12; // base64 of the 8-byte header
+    std::fs::write(&bent, format!("{}{}", &good[..from + header], &good[to..])).unwrap();
     let (ok, _, _) = check(&py, &[bent]);
     assert!(!ok, "a frame with undecodable arrays was accepted");
 }
@@ -284,9 +329,29 @@ fn ellipsoid_frames_carry_semi_axes_and_blockiness() {
         assert_eq!(f["point_arrays"]["semi_axes"], 3, "{f}");
         assert_eq!(f["point_arrays"]["blockiness"], 2, "{f}");
     }
-    let text = std::fs::read_to_string(dir.join("vtk/e_000000.vtu")).unwrap();
-    assert!(text.contains("0.002 0.001 0.001"), "semi-axes written");
-    assert!(text.contains("4 3"), "blockiness written");
+    // Spheres as (r, r, r) and (2, 2), the grains with their own semi-axes and blockiness.
+    let (ok, items, err) = check_values(&py, &[dir.join("vtk/e_000000.vtu")]);
+    assert!(ok, "{err}");
+    let vals = &items[0]["point_values"];
+    let tuple = |v: &serde_json::Value| -> Vec<f64> {
+        v.as_array()
+            .expect("a tuple")
+            .iter()
+            .map(|x| x.as_f64().expect("a number"))
+            .collect()
+    };
+    let mut kinds: Vec<(Vec<f64>, Vec<f64>)> = (0..12)
+        .map(|k| (tuple(&vals["semi_axes"][k]), tuple(&vals["blockiness"][k])))
+        .collect();
+    kinds.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    kinds.dedup();
+    assert_eq!(
+        kinds,
+        [
+            (vec![1e-3, 1e-3, 1e-3], vec![2.0, 2.0]),
+            (vec![2e-3, 1e-3, 1e-3], vec![4.0, 3.0])
+        ]
+    );
 }
 
 /// Polyhedra: besides the frame of centres, each frame writes the particles' faces as
