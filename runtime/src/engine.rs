@@ -321,6 +321,8 @@ pub struct Simulation {
     /// bodies with their one bounding sphere): the spheres follow the centres only.
     centred_spheres: bool,
     reduced_mass: Option<f64>,
+    /// Plain spheres all of one mass and one (isotropic) moment of inertia: those two.
+    uniform_body: Option<(f64, f64)>,
     single_radius_build: Option<(u64, usize)>,
     /// Whether a sphere moved more than half the skin, as the fused drift of plain spheres
     /// found out (consumed by the force evaluation of the same step).
@@ -551,6 +553,7 @@ impl Simulation {
             plain_spheres: false,
             centred_spheres: false,
             reduced_mass: None,
+            uniform_body: None,
             single_radius_build: None,
             moved_hint: None,
             outside_hint: None,
@@ -923,6 +926,19 @@ impl Simulation {
         self.reduced_mass = m
             .filter(|&m| on && self.particles.mass.iter().all(|&x| x == m))
             .map(|m| m * m / (m + m));
+        let inertia = self.particles.inertia.first().copied();
+        self.uniform_body = match (m, inertia) {
+            (Some(m), Some(i))
+                if self.plain_spheres
+                    && self.reduced_mass.is_some()
+                    && i.x == i.y
+                    && i.x == i.z
+                    && self.particles.inertia.iter().all(|&x| x == i) =>
+            {
+                Some((m, i.x))
+            }
+            _ => None,
+        };
         self.single_radius_build = Some(now);
     }
 
@@ -1255,6 +1271,7 @@ impl Simulation {
                 limit2: 0.25 * skin * skin,
                 lo,
                 hi,
+                uniform: self.uniform_body,
             };
             let (p, g, steps) = (&mut self.particles, self.gravity, (h, self.dt, pre));
             let (moved, out) = if self.plain_spheres {

@@ -695,6 +695,11 @@ pub struct PlainSpheres<'a> {
     pub lo: Vec3,
     /// See `lo`.
     pub hi: Vec3,
+    /// The mass and moment of inertia of every particle, when all are the same (a scene of
+    /// identical spheres): the lanes then read neither per particle (the same values, so the
+    /// same bits). *Why:* the pass is bound by memory traffic, and the two arrays were 32 of
+    /// its 380 bytes per particle.
+    pub uniform: Option<(f64, f64)>,
 }
 
 /// [`kick_drift`] for plain spheres, also writing the sphere centres and telling whether a
@@ -717,6 +722,7 @@ pub fn kick_drift_plain(
         limit2: s.limit2,
         lo: s.lo,
         hi: s.hi,
+        uniform: s.uniform,
     };
     let sph = s
         .pos
@@ -767,6 +773,7 @@ struct PlainConsts {
     limit2: f64,
     lo: Vec3,
     hi: Vec3,
+    uniform: Option<(f64, f64)>,
 }
 
 /// One block of [`kick_drift_plain`]: the particle fields of [`Block`] and the spheres'
@@ -911,8 +918,13 @@ fn plain_lanes<const PRE: bool>(b: &mut PlainBlock, k: usize, c: &PlainConsts) -
     let (mut px, mut py, mut pz) = ld3(b.x);
     let (mut lx, mut ly, mut lz) = ld3(b.l);
     let (rx, ry, rz) = ld3(b.r);
-    let m: L = std::array::from_fn(|e| b.m[k + e]);
-    let ix: L = std::array::from_fn(|e| b.inertia[k + e].x);
+    let (m, ix): (L, L) = match c.uniform {
+        Some((m, i)) => ([m; LANES], [i; LANES]),
+        None => (
+            std::array::from_fn(|e| b.m[k + e]),
+            std::array::from_fn(|e| b.inertia[k + e].x),
+        ),
+    };
     let q0 = &b.q[k..k + LANES];
     let (qw, qx, qy, qz): (L, L, L, L) = (
         std::array::from_fn(|e| q0[e].w),
