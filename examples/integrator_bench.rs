@@ -87,6 +87,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     limit2,
                     lo,
                     hi,
+                    uniform: None,
                 },
             );
         });

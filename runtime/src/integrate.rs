@@ -1156,8 +1156,17 @@ mod tests {
     #[test]
     fn lanes_match_the_particle_by_particle_drift() {
         let (g, h, dt) = (Vec3::new(0.0, 0.0, -9.81), 5e-6, 1e-5);
-        for n in [0, 1, 7, 8, 9, 31, 64, 1030, 2500] {
+        for (n, uniform) in [0, 1, 7, 8, 9, 31, 64, 1030, 2500]
+            .into_iter()
+            .flat_map(|n| [(n, false), (n, true)])
+        {
             let mut a = scene(n, 11 + n as u64);
+            if uniform {
+                // Identical spheres: the lanes take mass and moment as constants.
+                a.mass.fill(1e-5);
+                a.inertia.fill(Vec3::new(4e-12, 4e-12, 4e-12));
+                a.isotropic.fill(true);
+            }
             let mut b = a.clone();
             let reference: Vec<Vec3> = a
                 .pos
@@ -1178,6 +1187,7 @@ mod tests {
                     limit2,
                     lo,
                     hi,
+                    uniform: uniform.then_some((1e-5, 4e-12)),
                 },
             );
             kick_drift(&mut b, g, h, dt, false);
@@ -1334,6 +1344,7 @@ mod tests {
                         limit2: 1e-6,
                         lo: Vec3::new(-1.0, -1.0, -1.0),
                         hi: Vec3::new(1.0, 1.0, 1.0),
+                        uniform: None,
                     }
                 }
                 let ra = kick_drift_plain(&mut a2, g, (h, dt, true), spheres(&mut sa, &reference));
@@ -1379,6 +1390,7 @@ mod tests {
                     limit2,
                     lo,
                     hi,
+                    uniform: None,
                 },
             );
             kick_drift(&mut b, g, h, dt, pre);
