@@ -321,8 +321,9 @@ pub struct Simulation {
     /// bodies with their one bounding sphere): the spheres follow the centres only.
     centred_spheres: bool,
     reduced_mass: Option<f64>,
-    /// Plain spheres all of one mass and one (isotropic) moment of inertia: those two.
-    uniform_body: Option<(f64, f64)>,
+    /// Centred bodies (plain spheres or exact ones) all of one mass and one set of principal
+    /// moments: those.
+    uniform_body: Option<(f64, Vec3)>,
     single_radius_build: Option<(u64, usize)>,
     /// Whether a sphere moved more than half the skin, as the fused drift of plain spheres
     /// found out (consumed by the force evaluation of the same step).
@@ -929,13 +930,11 @@ impl Simulation {
         let inertia = self.particles.inertia.first().copied();
         self.uniform_body = match (m, inertia) {
             (Some(m), Some(i))
-                if self.plain_spheres
+                if self.centred_spheres
                     && self.reduced_mass.is_some()
-                    && i.x == i.y
-                    && i.x == i.z
                     && self.particles.inertia.iter().all(|&x| x == i) =>
             {
-                Some((m, i.x))
+                Some((m, i))
             }
             _ => None,
         };
@@ -1474,7 +1473,9 @@ impl Simulation {
         if a.x >= b.x || a.y >= b.y || a.z >= b.z {
             return None;
         }
-        let solid: f64 = (0..p.len())
+        // Each body's share in parallel, summed in particle order: a parallel sum's order
+        // depends on how the work was split, and its last bits with it.
+        let shares: Vec<f64> = (0..p.len())
             .into_par_iter()
             .map(|i| {
                 let sh = self.shapes.get(p.shape[i] as usize);
@@ -1493,7 +1494,8 @@ impl Simulation {
                 let f = fraction_inside(body, p.pos[i], p.quat[i], a, b);
                 f * p.mass[i] / self.densities[p.material[i] as usize]
             })
-            .sum();
+            .collect();
+        let solid: f64 = shares.iter().sum();
         Some(solid / ((b.x - a.x) * (b.y - a.y) * (b.z - a.z)))
     }
 

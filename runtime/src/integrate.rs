@@ -244,7 +244,7 @@ fn half_angle(phi: f64) -> (f64, f64) {
 /// (see `Simulation::settle_kick`) and streams the particles once per step instead of twice.
 pub fn kick_drift(p: &mut Particles, gravity: Vec3, h: f64, dt: f64, pre: bool) {
     blocks(p).for_each(|b| {
-        kick_drift_block(b, gravity, (h, dt, pre));
+        kick_drift_block(b, gravity, (h, dt, pre), None);
     });
 }
 
@@ -267,10 +267,13 @@ pub fn kick_drift_centred(
         .par_chunks_mut(MIN_LEN)
         .zip(s.reference.par_chunks(MIN_LEN));
     let (limit2, lo, hi) = (s.limit2, s.lo, s.hi);
+    let uniform = s
+        .uniform
+        .map(|(m, i)| (m, i, symmetry_axis(i).map_or(Top::General, Top::Symmetric)));
     blocks(p)
         .zip(sph)
         .map(|(b, (sp, r))| {
-            let x = kick_drift_block(b, gravity, (h, dt, pre));
+            let x = kick_drift_block(b, gravity, (h, dt, pre), uniform);
             let (mut moved, mut out) = (false, false);
             for ((c, y), r) in sp.iter_mut().zip(x.iter()).zip(r) {
                 *c = *y + Vec3::ZERO;
@@ -289,15 +292,24 @@ pub fn outside(y: Vec3, lo: Vec3, hi: Vec3) -> bool {
     (y.x < lo.x) | (y.x > hi.x) | (y.y < lo.y) | (y.y > hi.y) | (y.z < lo.z) | (y.z > hi.z)
 }
 
-/// One block of [`kick_drift`]; returns the block's new positions.
-fn kick_drift_block(b: Block<'_>, gravity: Vec3, (h, dt, pre): (f64, f64, bool)) -> &[Vec3] {
+/// One block of [`kick_drift`]; returns the block's new positions. `uniform`: every body's
+/// mass, principal moments and kind of rotation, when all are the same.
+fn kick_drift_block(
+    b: Block<'_>,
+    gravity: Vec3,
+    (h, dt, pre): (f64, f64, bool),
+    uniform: Option<(f64, Vec3, Top)>,
+) -> &[Vec3] {
     let (((x, v), (f, m)), ((((q, w), l), t), (inertia, iso))) = b;
     let n = x.len();
     let mut k = 0;
     while k < n {
         let end = (k + ALANES).min(n);
         let top = (end - k == ALANES && iso[k..end].iter().all(|&i| !i))
-            .then(|| Top::of(&inertia[k..end]))
+            .then(|| match uniform {
+                Some((_, _, top)) => Some(top),
+                None => Top::of(&inertia[k..end]),
+            })
             .flatten();
         if let Some(top) = top {
             let r = k..end;
@@ -313,6 +325,7 @@ fn kick_drift_block(b: Block<'_>, gravity: Vec3, (h, dt, pre): (f64, f64, bool))
                     l: &mut l[r.clone()],
                     t: &t[r.clone()],
                     inertia: &inertia[r],
+                    uniform: uniform.map(|(m, i, _)| (m, i)),
                 },
                 top,
                 gravity,
@@ -365,6 +378,8 @@ struct AnisoBlock<'a> {
     l: &'a mut [Vec3],
     t: &'a [Vec3],
     inertia: &'a [Vec3],
+    /// Every body's mass and moments, when all are the same (then neither is read per body).
+    uniform: Option<(f64, Vec3)>,
 }
 
 /// [`kick_drift_one`] for [`ALANES`] anisotropic bodies as one loop over the lanes with no
@@ -460,7 +475,10 @@ fn aniso_lanes_body<const K: usize, const PRE: bool>(
     let (q, w, l) = (&mut b.q[..ALANES], &mut b.w[..ALANES], &mut b.l[..ALANES]);
     let (t, inertia) = (&b.t[..ALANES], &b.inertia[..ALANES]);
     let g = V::splat(gravity);
-    let mass = lane::L::load(|e| m[e]);
+    let mass = match b.uniform {
+        Some((m, _)) => lane::L::splat(m),
+        None => lane::L::load(|e| m[e]),
+    };
     let acc = V::load(f).div_l(mass).add(g).mul_s(h);
     let th = V::load(t).mul_s(h);
     let (v0, l0) = if PRE {
@@ -481,7 +499,10 @@ fn aniso_lanes_body<const K: usize, const PRE: bool>(
         w.fill(Vec3::ZERO);
         return;
     }
-    let inert = V::load(inertia);
+    let inert = match b.uniform {
+        Some((_, i)) => V::splat(i),
+        None => V::load(inertia),
+    };
     // The reciprocal moments, once (the free rotation and ω share them).
     let one = lane::L::splat(1.0);
     let inv = V {
@@ -695,11 +716,11 @@ pub struct PlainSpheres<'a> {
     pub lo: Vec3,
     /// See `lo`.
     pub hi: Vec3,
-    /// The mass and moment of inertia of every particle, when all are the same (a scene of
-    /// identical spheres): the lanes then read neither per particle (the same values, so the
-    /// same bits). *Why:* the pass is bound by memory traffic, and the two arrays were 32 of
-    /// its 380 bytes per particle.
-    pub uniform: Option<(f64, f64)>,
+    /// The mass and principal moments of inertia of every particle, when all are the same (a
+    /// scene of identical spheres or bodies): the lanes then read neither per particle (the
+    /// same values, so the same bits). *Why:* the pass is bound by memory traffic, and for
+    /// spheres the two arrays were 32 of its 380 bytes per particle.
+    pub uniform: Option<(f64, Vec3)>,
 }
 
 /// [`kick_drift`] for plain spheres, also writing the sphere centres and telling whether a
@@ -722,7 +743,10 @@ pub fn kick_drift_plain(
         limit2: s.limit2,
         lo: s.lo,
         hi: s.hi,
-        uniform: s.uniform,
+        uniform: s
+            .uniform
+            .filter(|(_, i)| i.x == i.y && i.x == i.z)
+            .map(|(m, i)| (m, i.x)),
     };
     let sph = s
         .pos
@@ -1187,7 +1211,7 @@ mod tests {
                     limit2,
                     lo,
                     hi,
-                    uniform: uniform.then_some((1e-5, 4e-12)),
+                    uniform: uniform.then_some((1e-5, Vec3::new(4e-12, 4e-12, 4e-12))),
                 },
             );
             kick_drift(&mut b, g, h, dt, false);
@@ -1362,13 +1386,23 @@ mod tests {
     #[test]
     fn centred_drift_matches_the_separate_passes() {
         let (g, h, dt) = (Vec3::new(0.0, 0.0, -9.81), 5e-6, 1e-5);
-        for (n, all_aniso, pre) in [(1029, true, false), (2500, false, true), (33, true, true)] {
+        for (n, all_aniso, pre, uniform) in [
+            (1029, true, false, false),
+            (2500, false, true, false),
+            (33, true, true, false),
+            (1029, true, false, true),
+            (40, true, true, true),
+        ] {
             let mut a = scene(n, 90 + n as u64);
             if all_aniso {
                 a.isotropic.iter_mut().for_each(|i| *i = false);
                 a.inertia
                     .iter_mut()
                     .for_each(|i| *i = Vec3::new(2e-12, 5e-12, 5e-12));
+            }
+            if uniform {
+                // Identical bodies: the lanes take mass and moments as constants.
+                a.mass.fill(1e-5);
             }
             let mut b = a.clone();
             let reference: Vec<Vec3> = a
@@ -1390,7 +1424,7 @@ mod tests {
                     limit2,
                     lo,
                     hi,
-                    uniform: None,
+                    uniform: uniform.then_some((1e-5, Vec3::new(2e-12, 5e-12, 5e-12))),
                 },
             );
             kick_drift(&mut b, g, h, dt, pre);

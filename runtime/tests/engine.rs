@@ -517,6 +517,57 @@ fn packing_fraction_of_a_cubic_lattice_is_pi_over_6() {
     );
 }
 
+/// The packing fraction has the same bits on any number of threads (the bodies' shares are
+/// summed in particle order; a parallel sum's order, and so its last bits, follows how the
+/// work was split).
+#[test]
+fn packing_fraction_has_the_same_bits_on_any_number_of_threads() {
+    let r = 1e-3;
+    let mut sc = scene(vec![material("glass", 2500.0, 5e6, 0.3)], r, &[[0, 0]], 1.0);
+    sc.domain.min = [0.0, 0.0, 0.0];
+    sc.domain.max = [0.04, 0.04, 0.04];
+    let mut g = lattice_group(
+        0,
+        0,
+        Aabb {
+            min: [0.0, 0.0, 0.0],
+            max: [0.04, 0.04, 0.04],
+        },
+        2.2e-3,
+        1.1e-3,
+        3000,
+    );
+    g.placement = dem_runtime::scene::Placement::Random {
+        region: Aabb {
+            min: [0.0, 0.0, 0.0],
+            max: [0.04, 0.04, 0.04],
+        },
+        count: 3000,
+        seed: 7,
+    };
+    sc.groups.push(g);
+    let sim = Simulation::new(
+        &sc,
+        vec![hertz_mindlin(0.5, 0.5)],
+        1e-6,
+        std::path::Path::new("."),
+    )
+    .expect("simulation");
+    assert_eq!(sim.particles().len(), 3000);
+    let on = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("a pool")
+            .install(|| sim.packing_fraction().expect("a core").to_bits())
+    };
+    let one = on(1);
+    assert!(f64::from_bits(one) > 0.05, "{}", f64::from_bits(one));
+    for threads in [2, 3, 4, 7] {
+        assert_eq!(on(threads), one, "{threads} threads");
+    }
+}
+
 /// Glass spheres of radius 1 mm on a lattice (spacing 2.2 mm) in the box from the origin to
 /// `max`, filled up to `fill_top`, with random velocities, under gravity; walls of material 0
 /// when `walls`.
