@@ -482,6 +482,18 @@ fn random_placement_is_seeded_and_errors_when_full() {
     assert!(e.to_string().contains("without overlap"), "{e}");
 }
 
+/// A simulation of `sc` (Hertz–Mindlin, dt = 1 µs) that the packing tests read without
+/// stepping.
+fn still(sc: &Scene) -> Simulation {
+    Simulation::new(
+        sc,
+        vec![hertz_mindlin(0.5, 0.5)],
+        1e-6,
+        std::path::Path::new("."),
+    )
+    .expect("simulation")
+}
+
 /// The packing fraction of a simple cubic lattice of touching spheres is π/6 (0.5236). The
 /// core (one diameter in from the side walls and floor, one below the top at twice the mean
 /// centre height) here spans whole lattice cells, so the count is exact up to rounding.
@@ -502,13 +514,7 @@ fn packing_fraction_of_a_cubic_lattice_is_pi_over_6() {
         r,
         1000,
     ));
-    let sim = Simulation::new(
-        &sc,
-        vec![hertz_mindlin(0.5, 0.5)],
-        1e-6,
-        std::path::Path::new("."),
-    )
-    .expect("simulation");
+    let sim = still(&sc);
     assert_eq!(sim.particles().len(), 1000);
     let phi = sim.packing_fraction().expect("a core");
     assert!(
@@ -546,13 +552,7 @@ fn packing_fraction_has_the_same_bits_on_any_number_of_threads() {
         seed: 7,
     };
     sc.groups.push(g);
-    let sim = Simulation::new(
-        &sc,
-        vec![hertz_mindlin(0.5, 0.5)],
-        1e-6,
-        std::path::Path::new("."),
-    )
-    .expect("simulation");
+    let sim = still(&sc);
     assert_eq!(sim.particles().len(), 3000);
     let on = |threads: usize| {
         rayon::ThreadPoolBuilder::new()
@@ -719,13 +719,7 @@ fn packing_fraction_clips_the_particles_to_the_core() {
         },
         p => p,
     };
-    let sim = Simulation::new(
-        &sc,
-        vec![hertz_mindlin(0.5, 0.5)],
-        1e-6,
-        std::path::Path::new("."),
-    )
-    .expect("simulation");
+    let sim = still(&sc);
     assert_eq!(sim.particles().len(), 100);
     assert!(sim.particles().pos.iter().all(|x| (x.z - z0).abs() < 1e-12));
     let phi = sim.packing_fraction().expect("a core");
