@@ -136,35 +136,21 @@ const BASE64: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz
 fn push_base64(s: &mut String, bytes: &[u8]) {
     let mut out = Vec::with_capacity(bytes.len().div_ceil(3) * 4);
     let mut chunks = bytes.chunks_exact(3);
-    for c in &mut chunks {
+    let quad = |c: [u8; 3]| {
         let v = (c[0] as u32) << 16 | (c[1] as u32) << 8 | c[2] as u32;
-        out.extend_from_slice(&[
-            BASE64[(v >> 18) as usize & 63],
-            BASE64[(v >> 12) as usize & 63],
-            BASE64[(v >> 6) as usize & 63],
-            BASE64[v as usize & 63],
-        ]);
+        [18, 12, 6, 0].map(|shift| BASE64[(v >> shift) as usize & 63])
+    };
+    for c in &mut chunks {
+        out.extend_from_slice(&quad([c[0], c[1], c[2]]));
     }
-    match *chunks.remainder() {
-        [a] => {
-            let v = (a as u32) << 16;
-            out.extend_from_slice(&[
-                BASE64[(v >> 18) as usize],
-                BASE64[(v >> 12) as usize & 63],
-                b'=',
-                b'=',
-            ]);
-        }
-        [a, b] => {
-            let v = (a as u32) << 16 | (b as u32) << 8;
-            out.extend_from_slice(&[
-                BASE64[(v >> 18) as usize],
-                BASE64[(v >> 12) as usize & 63],
-                BASE64[(v >> 6) as usize & 63],
-                b'=',
-            ]);
-        }
-        _ => {}
+    // The last one or two bytes: zero-padded, and `=` for each character past them.
+    let rest = chunks.remainder();
+    if !rest.is_empty() {
+        let mut c = [0u8; 3];
+        c[..rest.len()].copy_from_slice(rest);
+        let mut q = quad(c);
+        q[rest.len() + 1..].fill(b'=');
+        out.extend_from_slice(&q);
     }
     // Only ASCII bytes were pushed.
     s.push_str(std::str::from_utf8(&out).unwrap_or_default());
