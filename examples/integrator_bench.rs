@@ -91,6 +91,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 },
             );
         });
+        // The same spheres declared identical (one mass, one moment of inertia).
+        let mut u = bodies(spheres, true, Vec3::ZERO);
+        let mut su = reference.clone();
+        let (m0, i0) = (u.mass[0], u.inertia[0]);
+        let flat = best(spheres, || {
+            kick_drift_plain(
+                &mut u,
+                g,
+                (h, dt, false),
+                PlainSpheres {
+                    pos: &mut su,
+                    reference: &reference,
+                    limit2,
+                    lo,
+                    hi,
+                    uniform: Some((m0, i0)),
+                },
+            );
+        });
         let scalar = best(spheres, || {
             let (mut moved, mut out) = (false, false);
             for k in 0..b.len() {
@@ -115,8 +134,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             std::hint::black_box((moved, out));
         });
         let same = a.pos == b.pos && a.quat == b.quat && a.vel == b.vel && sa == sb;
+        let same_u = u.pos == b.pos
+            && u.quat == b.quat
+            && u.vel == b.vel
+            && u.omega == a.omega
+            && u.angmom == b.angmom
+            && su == sb;
         println!(
-            "plain-sphere kick and drift, {spheres} spheres: {scalar:.1} ns per particle one by one, {lanes:.1} in lanes; same results: {same}"
+            "plain-sphere kick and drift, {spheres} spheres: {scalar:.1} ns per particle one by one, {lanes:.1} in lanes, {flat:.1} identical spheres; same results: {same}, {same_u}"
         );
         // The second half kick.
         let (mut vk, mut wk) = (Vec::new(), Vec::new());

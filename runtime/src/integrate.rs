@@ -747,6 +747,9 @@ pub fn kick_drift_plain(
             .uniform
             .filter(|(_, i)| i.x == i.y && i.x == i.z)
             .map(|(m, i)| (m, i.x)),
+        gpat: std::array::from_fn(|e| gravity.to_array()[e % 3]),
+        lopat: std::array::from_fn(|e| s.lo.to_array()[e % 3]),
+        hipat: std::array::from_fn(|e| s.hi.to_array()[e % 3]),
     };
     let sph = s
         .pos
@@ -798,6 +801,12 @@ struct PlainConsts {
     lo: Vec3,
     hi: Vec3,
     uniform: Option<(f64, f64)>,
+    /// `gravity`, `lo` and `hi` repeated for [`LANES`] particles' components in memory order.
+    gpat: [f64; 3 * LANES],
+    /// See `gpat`.
+    lopat: [f64; 3 * LANES],
+    /// See `gpat`.
+    hipat: [f64; 3 * LANES],
 }
 
 /// One block of [`kick_drift_plain`]: the particle fields of [`Block`] and the spheres'
@@ -818,7 +827,7 @@ struct PlainBlock<'a> {
 }
 
 /// A block of [`kick_drift_plain`]: (a sphere moved too far, a particle left the box).
-/// Groups of [`LANES`] spheres go through [`plain_lanes`] (AVX-512 or AVX where the CPU has
+/// Groups of [`LANES`] spheres go through [`plain_flat`] (AVX-512 or AVX where the CPU has
 /// it), the rest and non-isotropic bodies particle by particle; both give the same bits.
 fn plain_block(pre: bool, b: PlainBlock, c: &PlainConsts) -> (bool, bool) {
     if pre {
@@ -873,8 +882,9 @@ fn plain_block_body<const PRE: bool>(mut b: PlainBlock, c: &PlainConsts) -> (boo
     let (mut moved, mut out) = (false, false);
     let mut k = 0;
     while k < n {
-        let (mv, ot) = if k + LANES <= n && b.iso[k..k + LANES].iter().all(|&i| i) {
-            plain_lanes::<PRE>(&mut b, k, c)
+        let lanes = k + LANES <= n && b.iso[k..k + LANES].iter().all(|&i| i);
+        let (mv, ot) = if lanes {
+            plain_flat::<PRE>(&mut b, k, c)
         } else {
             let end = (k + LANES).min(n);
             let (mut mv, mut ot) = (false, false);
@@ -916,78 +926,87 @@ fn plain_one(b: &mut PlainBlock, k: usize, c: &PlainConsts, pre: bool) -> (bool,
     (moved, outside(b.x[k], c.lo, c.hi))
 }
 
-/// [`plain_one`] for the [`LANES`] isotropic particles from `k`, as loops over lanes (which
-/// vectorise): the same operations in the same order, so the same bits. A lane whose
-/// rotation is too large for the series of [`Quat::from_small_rotation_vector`], or whose
-/// product drifted too far for the one-step [`Quat::renormalized`], takes the scalar
-/// orientation update instead (exactly what those functions do then). Written out lane by
-/// lane rather than with the [`lane`] module: that form measured 10–14 % slower here (best of
-/// 200 runs of the drift of 2 000 and 20 000 spheres: 16.3–18.5 against 14.4–16.3 ns per
-/// particle).
+/// [`plain_one`] for the [`LANES`] isotropic particles from `k`: the translation, the
+/// angular momentum, ω, the sphere centres and the checks as one loop over the particles'
+/// components as they lie in memory (x, y, z, x, …: the same operation on each, so it
+/// vectorises with no regrouping by component), then the orientation in lanes
+/// ([`turn_lanes`]). The same operations in the same order as [`plain_one`], so the same
+/// bits. *Why:* the lanes form before (components gathered into x, y and z lanes, then
+/// scattered back) spent most of its time on those moves: 26.5 against 16.1 ns per particle
+/// here, 12.7 for identical spheres (`examples/integrator_bench`, 20 000 spheres).
 #[inline(always)]
-fn plain_lanes<const PRE: bool>(b: &mut PlainBlock, k: usize, c: &PlainConsts) -> (bool, bool) {
-    type L = [f64; LANES];
-    let ld3 = |s: &[Vec3]| -> (L, L, L) {
-        let s = &s[k..k + LANES];
-        (
-            std::array::from_fn(|e| s[e].x),
-            std::array::from_fn(|e| s[e].y),
-            std::array::from_fn(|e| s[e].z),
-        )
-    };
-    let (g, h, dt) = (c.gravity, c.h, c.dt);
-    let (fx, fy, fz) = ld3(b.f);
-    let (tx, ty, tz) = ld3(b.t);
-    let (mut vx, mut vy, mut vz) = ld3(b.v);
-    let (mut px, mut py, mut pz) = ld3(b.x);
-    let (mut lx, mut ly, mut lz) = ld3(b.l);
-    let (rx, ry, rz) = ld3(b.r);
-    let (m, ix): (L, L) = match c.uniform {
-        Some((m, i)) => ([m; LANES], [i; LANES]),
+fn plain_flat<const PRE: bool>(b: &mut PlainBlock, k: usize, c: &PlainConsts) -> (bool, bool) {
+    const F: usize = 3 * LANES;
+    // Each particle's mass and moment, repeated for its three components.
+    let (m, ix): ([f64; F], [f64; F]) = match c.uniform {
+        Some((m, i)) => ([m; F], [i; F]),
         None => (
-            std::array::from_fn(|e| b.m[k + e]),
-            std::array::from_fn(|e| b.inertia[k + e].x),
+            std::array::from_fn(|e| b.m[k + e / 3]),
+            std::array::from_fn(|e| b.inertia[k + e / 3].x),
         ),
     };
-    let q0 = &b.q[k..k + LANES];
+    // SAFETY: `Vec3` is `repr(C)` (three f64); k + LANES ≤ the block's length.
+    let fl = |s: &[Vec3]| -> [f64; F] { unsafe { *(s.as_ptr().add(k) as *const [f64; F]) } };
+    let (f, t, r) = (fl(b.f), fl(b.t), fl(b.r));
+    let (mut v, mut x, mut l) = (fl(b.v), fl(b.x), fl(b.l));
+    let (h, dt) = (c.h, c.dt);
+    let [mut w, mut sp, mut d2] = [[0.0; F]; 3];
+    let mut out = false;
+    for e in 0..F {
+        let a = (f[e] / m[e] + c.gpat[e]) * h;
+        if PRE {
+            v[e] += a;
+            l[e] += t[e] * h;
+        }
+        v[e] += a;
+        x[e] += v[e] * dt;
+        l[e] += t[e] * h;
+        w[e] = l[e] / ix[e];
+        sp[e] = x[e] + 0.0;
+        let d = sp[e] - r[e];
+        d2[e] = d * d;
+        out |= (x[e] < c.lopat[e]) | (x[e] > c.hipat[e]);
+    }
+    let mut moved = false;
+    for e in 0..LANES {
+        moved |= d2[3 * e] + d2[3 * e + 1] + d2[3 * e + 2] > c.limit2;
+    }
+    // SAFETY: as for `fl`, each slice a distinct field of the block.
+    let st =
+        |s: &mut [Vec3], a: &[f64; F]| unsafe { *(s.as_mut_ptr().add(k) as *mut [f64; F]) = *a };
+    st(b.v, &v);
+    st(b.x, &x);
+    st(b.l, &l);
+    st(b.w, &w);
+    st(b.sp, &sp);
+    turn_lanes(
+        (
+            std::array::from_fn(|e| w[3 * e]),
+            std::array::from_fn(|e| w[3 * e + 1]),
+            std::array::from_fn(|e| w[3 * e + 2]),
+        ),
+        &mut b.q[k..k + LANES],
+        dt,
+    );
+    (moved, out)
+}
+
+/// The orientation update of [`LANES`] spheres of angular velocity `w` (per component):
+/// `Quat::from_small_rotation_vector(ω dt).compose(q).renormalized()`, its series and
+/// one-step branches in lanes, and the exact scalar code for a lane outside them.
+#[inline(always)]
+fn turn_lanes((wx, wy, wz): ([f64; LANES], [f64; LANES], [f64; LANES]), q: &mut [Quat], dt: f64) {
+    type L = [f64; LANES];
+    let q0 = &q[..LANES];
     let (qw, qx, qy, qz): (L, L, L, L) = (
         std::array::from_fn(|e| q0[e].w),
         std::array::from_fn(|e| q0[e].x),
         std::array::from_fn(|e| q0[e].y),
         std::array::from_fn(|e| q0[e].z),
     );
-    let [mut wx, mut wy, mut wz] = [[0.0; LANES]; 3];
     let [mut nw, mut nx, mut ny, mut nz] = [[0.0; LANES]; 4];
     let mut scalar = [false; LANES];
-    let (mut moved, mut out) = (false, false);
     for e in 0..LANES {
-        // v += (f / m + g) h; x += v dt; L += T h; ω = L / I (the half kick deferred from
-        // the step before first, with `PRE`).
-        let (ax, ay, az) = (
-            (fx[e] / m[e] + g.x) * h,
-            (fy[e] / m[e] + g.y) * h,
-            (fz[e] / m[e] + g.z) * h,
-        );
-        if PRE {
-            vx[e] += ax;
-            vy[e] += ay;
-            vz[e] += az;
-            lx[e] += tx[e] * h;
-            ly[e] += ty[e] * h;
-            lz[e] += tz[e] * h;
-        }
-        vx[e] += ax;
-        vy[e] += ay;
-        vz[e] += az;
-        px[e] += vx[e] * dt;
-        py[e] += vy[e] * dt;
-        pz[e] += vz[e] * dt;
-        lx[e] += tx[e] * h;
-        ly[e] += ty[e] * h;
-        lz[e] += tz[e] * h;
-        wx[e] = lx[e] / ix[e];
-        wy[e] = ly[e] / ix[e];
-        wz[e] = lz[e] / ix[e];
         // `Quat::from_small_rotation_vector(ω dt)`, its series branch.
         let (ax, ay, az) = (wx[e] * dt, wy[e] * dt, wz[e] * dt);
         let t2 = ax * ax + ay * ay + az * az;
@@ -1009,44 +1028,20 @@ fn plain_lanes<const PRE: bool>(b: &mut PlainBlock, k: usize, c: &PlainConsts) -
         nx[e] = ox * r;
         ny[e] = oy * r;
         nz[e] = oz * r;
-        // The sphere centre, the rebuild check, the lost-particle check.
-        let (sx, sy, sz) = (px[e] + 0.0, py[e] + 0.0, pz[e] + 0.0);
-        let (dx, dy, dz) = (sx - rx[e], sy - ry[e], sz - rz[e]);
-        moved |= dx * dx + dy * dy + dz * dz > c.limit2;
-        out |= (px[e] < c.lo.x)
-            | (px[e] > c.hi.x)
-            | (py[e] < c.lo.y)
-            | (py[e] > c.hi.y)
-            | (pz[e] < c.lo.z)
-            | (pz[e] > c.hi.z);
     }
-    // Stored for every lane without a branch (so that the stores vectorise), then the
-    // lanes that need it redo their orientation from the old one.
-    let r = k..k + LANES;
-    let (v, x, l) = (
-        &mut b.v[r.clone()],
-        &mut b.x[r.clone()],
-        &mut b.l[r.clone()],
-    );
-    let (w, q, sp) = (&mut b.w[r.clone()], &mut b.q[r.clone()], &mut b.sp[r]);
+    let q = &mut q[..LANES];
     for e in 0..LANES {
-        v[e] = Vec3::new(vx[e], vy[e], vz[e]);
-        x[e] = Vec3::new(px[e], py[e], pz[e]);
-        l[e] = Vec3::new(lx[e], ly[e], lz[e]);
-        w[e] = Vec3::new(wx[e], wy[e], wz[e]);
         q[e] = Quat::new(nw[e], nx[e], ny[e], nz[e]);
-        sp[e] = Vec3::new(px[e] + 0.0, py[e] + 0.0, pz[e] + 0.0);
     }
     if scalar.iter().any(|&s| s) {
         for e in 0..LANES {
             if scalar[e] {
-                q[e] = Quat::from_small_rotation_vector(w[e] * dt)
+                q[e] = Quat::from_small_rotation_vector(Vec3::new(wx[e], wy[e], wz[e]) * dt)
                     .compose(Quat::new(qw[e], qx[e], qy[e], qz[e]))
                     .renormalized();
             }
         }
     }
-    (moved, out)
 }
 
 /// One particle's half kick and drift (see [`kick_drift`]).

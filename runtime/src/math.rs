@@ -7,8 +7,10 @@
 
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
 
-/// A 3-vector of `f64`.
+/// A 3-vector of `f64`. `repr(C)`: a slice of them is read as its components in a row by the
+/// integrator's vectorised passes.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
 pub struct Vec3 {
     /// x component.
     pub x: f64,
