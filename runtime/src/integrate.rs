@@ -899,6 +899,17 @@ fn plain_block_body<const PRE: bool>(mut b: PlainBlock, c: &PlainConsts) -> (boo
         out |= ot;
         k += LANES;
     }
+    // The orientations of the groups, from the ω just written (in a pass of their own: fewer
+    // values live at once than in one loop with the translation).
+    let mut k = 0;
+    while k + LANES <= n {
+        if b.iso[k..k + LANES].iter().all(|&i| i) {
+            // SAFETY: `Vec3` is `repr(C)`; k + LANES ≤ n.
+            let w = unsafe { &*(b.w.as_ptr().add(k) as *const [f64; 3 * LANES]) };
+            turn_flat(w, &mut b.q[k..k + LANES], c.dt);
+        }
+        k += LANES;
+    }
     (moved, out)
 }
 
@@ -929,11 +940,12 @@ fn plain_one(b: &mut PlainBlock, k: usize, c: &PlainConsts, pre: bool) -> (bool,
 /// [`plain_one`] for the [`LANES`] isotropic particles from `k`: the translation, the
 /// angular momentum, ω, the sphere centres and the checks as one loop over the particles'
 /// components as they lie in memory (x, y, z, x, …: the same operation on each, so it
-/// vectorises with no regrouping by component), then the orientation in lanes
-/// ([`turn_lanes`]). The same operations in the same order as [`plain_one`], so the same
-/// bits. *Why:* the lanes form before (components gathered into x, y and z lanes, then
-/// scattered back) spent most of its time on those moves: 26.5 against 16.1 ns per particle
-/// here, 12.7 for identical spheres (`examples/integrator_bench`, 20 000 spheres).
+/// vectorises with no regrouping by component); the block's orientations follow in a pass
+/// of their own ([`turn_flat`]). The same operations in the same order as [`plain_one`], so
+/// the same bits. *Why:* the lanes form before (components gathered into x, y and z lanes,
+/// then scattered back) spent most of its time on those moves: 26.5 against 15.0 ns per
+/// particle here, 12.5 for identical spheres (`examples/integrator_bench`, 20 000 spheres;
+/// the orientation inside this loop instead of its own pass: 16.5 and 12.8).
 #[inline(always)]
 fn plain_flat<const PRE: bool>(b: &mut PlainBlock, k: usize, c: &PlainConsts) -> (bool, bool) {
     const F: usize = 3 * LANES;
@@ -979,66 +991,63 @@ fn plain_flat<const PRE: bool>(b: &mut PlainBlock, k: usize, c: &PlainConsts) ->
     st(b.l, &l);
     st(b.w, &w);
     st(b.sp, &sp);
-    turn_lanes(
-        (
-            std::array::from_fn(|e| w[3 * e]),
-            std::array::from_fn(|e| w[3 * e + 1]),
-            std::array::from_fn(|e| w[3 * e + 2]),
-        ),
-        &mut b.q[k..k + LANES],
-        dt,
-    );
     (moved, out)
 }
 
-/// The orientation update of [`LANES`] spheres of angular velocity `w` (per component):
-/// `Quat::from_small_rotation_vector(ω dt).compose(q).renormalized()`, its series and
-/// one-step branches in lanes, and the exact scalar code for a lane outside them.
+/// The orientation update of [`LANES`] spheres, `w` their angular velocities' components in
+/// memory order: `Quat::from_small_rotation_vector(ω dt).compose(q).renormalized()`, the
+/// series and one-step branches for every sphere (the series across spheres, the product and
+/// the norm on each sphere's four components side by side, as they lie in memory), then the
+/// exact scalar code for a sphere outside them. The same operations in the same order as the
+/// scalar code, so the same bits.
 #[inline(always)]
-fn turn_lanes((wx, wy, wz): ([f64; LANES], [f64; LANES], [f64; LANES]), q: &mut [Quat], dt: f64) {
-    type L = [f64; LANES];
-    let q0 = &q[..LANES];
-    let (qw, qx, qy, qz): (L, L, L, L) = (
-        std::array::from_fn(|e| q0[e].w),
-        std::array::from_fn(|e| q0[e].x),
-        std::array::from_fn(|e| q0[e].y),
-        std::array::from_fn(|e| q0[e].z),
-    );
-    let [mut nw, mut nx, mut ny, mut nz] = [[0.0; LANES]; 4];
-    let mut scalar = [false; LANES];
-    for e in 0..LANES {
-        // `Quat::from_small_rotation_vector(ω dt)`, its series branch.
-        let (ax, ay, az) = (wx[e] * dt, wy[e] * dt, wz[e] * dt);
-        let t2 = ax * ax + ay * ay + az * az;
-        let x2 = 0.25 * t2;
-        let cw = 1.0
+fn turn_flat(w: &[f64; 3 * LANES], q: &mut [Quat], dt: f64) {
+    // The rotation vector ω dt and its squared length.
+    let a: [f64; 3 * LANES] = std::array::from_fn(|e| w[e] * dt);
+    let t2: [f64; LANES] = std::array::from_fn(|p| {
+        a[3 * p] * a[3 * p] + a[3 * p + 1] * a[3 * p + 1] + a[3 * p + 2] * a[3 * p + 2]
+    });
+    // `Quat::from_small_rotation_vector`, its series branch.
+    let (mut cw, mut sc) = ([0.0; LANES], [0.0; LANES]);
+    for p in 0..LANES {
+        let x2 = 0.25 * t2[p];
+        cw[p] = 1.0
             + x2 * (-1.0 / 2.0 + x2 * (1.0 / 24.0 + x2 * (-1.0 / 720.0 + x2 * (1.0 / 40320.0))));
-        let sc = 0.5 * (1.0 + x2 * (-1.0 / 6.0 + x2 * (1.0 / 120.0 + x2 * (-1.0 / 5040.0))));
-        let (ax, ay, az) = (ax * sc, ay * sc, az * sc);
-        // `compose` with the old orientation, then `renormalized`, its one-step branch.
-        let ow = cw * qw[e] - ax * qx[e] - ay * qy[e] - az * qz[e];
-        let ox = cw * qx[e] + ax * qw[e] + ay * qz[e] - az * qy[e];
-        let oy = cw * qy[e] - ax * qz[e] + ay * qw[e] + az * qx[e];
-        let oz = cw * qz[e] + ax * qy[e] - ay * qx[e] + az * qw[e];
-        let n2 = ow * ow + ox * ox + oy * oy + oz * oz;
-        let err = n2 - 1.0;
-        scalar[e] = (t2 >= 4e-4) | err.is_nan() | (err.abs() >= 1e-8);
-        let r = 1.0 - 0.5 * err;
-        nw[e] = ow * r;
-        nx[e] = ox * r;
-        ny[e] = oy * r;
-        nz[e] = oz * r;
+        sc[p] = 0.5 * (1.0 + x2 * (-1.0 / 6.0 + x2 * (1.0 / 120.0 + x2 * (-1.0 / 5040.0))));
     }
+    let mut scalar = [false; LANES];
     let q = &mut q[..LANES];
-    for e in 0..LANES {
-        q[e] = Quat::new(nw[e], nx[e], ny[e], nz[e]);
+    let old: [Quat; LANES] = std::array::from_fn(|p| q[p]);
+    for p in 0..LANES {
+        let o = old[p];
+        let o = [o.w, o.x, o.y, o.z];
+        let (c, x, y, z) = (
+            cw[p],
+            a[3 * p] * sc[p],
+            a[3 * p + 1] * sc[p],
+            a[3 * p + 2] * sc[p],
+        );
+        // `compose`: each component is c·q plus three terms of the other components, with
+        // signs (a − b is a + (−b), exactly).
+        let px = [-o[1], o[0], -o[3], o[2]];
+        let py = [-o[2], o[3], o[0], -o[1]];
+        let pz = [-o[3], -o[2], o[1], o[0]];
+        let n: [f64; 4] = std::array::from_fn(|i| c * o[i] + x * px[i] + y * py[i] + z * pz[i]);
+        // `renormalized`, its one-step branch.
+        let n2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2] + n[3] * n[3];
+        let err = n2 - 1.0;
+        scalar[p] = (t2[p] >= 4e-4) | err.is_nan() | (err.abs() >= 1e-8);
+        let r = 1.0 - 0.5 * err;
+        q[p] = Quat::new(n[0] * r, n[1] * r, n[2] * r, n[3] * r);
     }
     if scalar.iter().any(|&s| s) {
-        for e in 0..LANES {
-            if scalar[e] {
-                q[e] = Quat::from_small_rotation_vector(Vec3::new(wx[e], wy[e], wz[e]) * dt)
-                    .compose(Quat::new(qw[e], qx[e], qy[e], qz[e]))
-                    .renormalized();
+        for p in 0..LANES {
+            if scalar[p] {
+                q[p] = Quat::from_small_rotation_vector(
+                    Vec3::new(w[3 * p], w[3 * p + 1], w[3 * p + 2]) * dt,
+                )
+                .compose(old[p])
+                .renormalized();
             }
         }
     }
