@@ -581,6 +581,18 @@ impl Forces {
                 out.clear();
                 out.resize(hi - lo, 0);
                 let mut m = 0;
+                if let (false, true, Some(rs2)) = (periodic, all_interact, single_rs2) {
+                    // The usual scene (one radius, one material, no periodic axis): the test
+                    // alone, with nothing else decided per pair.
+                    let pos = &sph.pos[..];
+                    for (q, &(i, j)) in pairs[lo..hi].iter().enumerate() {
+                        let touching = (pos[i as usize] - pos[j as usize]).norm2() < rs2;
+                        out[m] = (lo + q) as u32;
+                        m += touching as usize;
+                    }
+                    out.truncate(m);
+                    return;
+                }
                 for (q, &(i, j)) in pairs[lo..hi].iter().enumerate() {
                     let (i, j) = (i as usize, j as usize);
                     let mut touching = if periodic {
