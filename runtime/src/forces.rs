@@ -1368,7 +1368,9 @@ unsafe fn chunk(
     let mut fresh = 0usize;
     if carry {
         let pk = prev.keys.as_slice();
-        let mut q = pk.partition_point(|&x| x < my_keys[0]);
+        // The contacts before this chunk mostly were there last step too: the first key's
+        // place is near `base`.
+        let mut q = partition_near(pk, base, my_keys[0]);
         for (f, key) in from.iter_mut().zip(my_keys) {
             while q < pk.len() && pk[q] < *key {
                 q += 1;
@@ -1563,6 +1565,55 @@ unsafe fn chunk(
             .map(|o| (gi(o), pi[o] as usize))
     };
     (max_ratio, first_bad)
+}
+
+/// `keys.partition_point(|&x| x < key)` for sorted `keys`, searched outwards from `guess`
+/// (doubling steps, then halving): a few probes in neighbouring cache lines when the answer
+/// is near the guess, where a search of the whole list takes ~16 probes far apart.
+fn partition_near(keys: &[u64], guess: usize, key: u64) -> usize {
+    let n = keys.len();
+    let g = guess.min(n);
+    // The answer p satisfies keys[..p] < key <= keys[p..]; bracket it in [lo, hi].
+    let (mut lo, mut hi) = if g < n && keys[g] < key {
+        // p > g: step right.
+        let mut step = 1;
+        let mut lo = g + 1;
+        loop {
+            let probe = g + step;
+            if probe >= n {
+                break (lo, n);
+            }
+            if keys[probe] >= key {
+                break (lo, probe);
+            }
+            lo = probe + 1;
+            step *= 2;
+        }
+    } else {
+        // p <= g: step left.
+        let mut step = 1;
+        let mut hi = g;
+        loop {
+            if step > g {
+                break (0, hi);
+            }
+            let probe = g - step;
+            if keys[probe] < key {
+                break (probe + 1, hi);
+            }
+            hi = probe;
+            step *= 2;
+        }
+    };
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if keys[mid] < key {
+            lo = mid + 1;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
 }
 
 /// Writes `v` at row `o` of three columns.
@@ -2164,6 +2215,32 @@ mod tests {
     /// The parallel sum of records gives the bits of the serial one on any number of
     /// threads, with records sorted by particle i (as the contacts are) and wall records
     /// after them, and with fewer records than the threshold.
+    /// The search outwards from a guess finds what `partition_point` finds, for every guess
+    /// and key, with repeated keys, and on an empty list.
+    #[test]
+    fn partition_near_matches_partition_point() {
+        let lists: [Vec<u64>; 4] = [
+            vec![],
+            vec![5],
+            vec![1, 3, 3, 3, 8, 9, 20, 21, 22, 40],
+            (0..300).map(|k| k * 7 + (k % 3)).collect(),
+        ];
+        for keys in &lists {
+            let top = keys.last().copied().unwrap_or(0) + 3;
+            for key in 0..=top {
+                let want = keys.partition_point(|&x| x < key);
+                for guess in 0..keys.len() + 5 {
+                    assert_eq!(
+                        partition_near(keys, guess, key),
+                        want,
+                        "key {key}, guess {guess}, {} keys",
+                        keys.len()
+                    );
+                }
+            }
+        }
+    }
+
     #[test]
     fn scatter_parts_matches_scatter() {
         let mut rng = Rng::new(5);
