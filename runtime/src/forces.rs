@@ -2212,9 +2212,6 @@ mod tests {
         }
     }
 
-    /// The parallel sum of records gives the bits of the serial one on any number of
-    /// threads, with records sorted by particle i (as the contacts are) and wall records
-    /// after them, and with fewer records than the threshold.
     /// The search outwards from a guess finds what `partition_point` finds, for every guess
     /// and key, with repeated keys, and on an empty list.
     #[test]
@@ -2241,6 +2238,9 @@ mod tests {
         }
     }
 
+    /// The parallel sum of records gives the bits of the serial one on any number of
+    /// threads, with records sorted by particle i (as the contacts are) and wall records
+    /// after them, and with fewer records than the threshold.
     #[test]
     fn scatter_parts_matches_scatter() {
         let mut rng = Rng::new(5);
