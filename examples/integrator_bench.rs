@@ -76,39 +76,30 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let (mut a, mut b) = (bodies(spheres, true, Vec3::ZERO), bodies(spheres, true, Vec3::ZERO));
         let reference = a.pos.clone();
         let (mut sa, mut sb) = (reference.clone(), reference.clone());
-        let lanes = best(spheres, || {
+        let drift = |p: &mut Particles, pos: &mut Vec<Vec3>, uniform: Option<(f64, Vec3)>| {
             kick_drift_plain(
-                &mut a,
+                p,
                 g,
                 (h, dt, false),
                 PlainSpheres {
-                    pos: &mut sa,
+                    pos,
                     reference: &reference,
                     limit2,
                     lo,
                     hi,
-                    uniform: None,
+                    uniform,
                 },
-            );
+            )
+        };
+        let lanes = best(spheres, || {
+            drift(&mut a, &mut sa, None);
         });
         // The same spheres declared identical (one mass, one moment of inertia).
         let mut u = bodies(spheres, true, Vec3::ZERO);
         let mut su = reference.clone();
         let (m0, i0) = (u.mass[0], u.inertia[0]);
         let flat = best(spheres, || {
-            kick_drift_plain(
-                &mut u,
-                g,
-                (h, dt, false),
-                PlainSpheres {
-                    pos: &mut su,
-                    reference: &reference,
-                    limit2,
-                    lo,
-                    hi,
-                    uniform: Some((m0, i0)),
-                },
-            );
+            drift(&mut u, &mut su, Some((m0, i0)));
         });
         let scalar = best(spheres, || {
             let (mut moved, mut out) = (false, false);
