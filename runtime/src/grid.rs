@@ -170,12 +170,23 @@ impl NeighborList {
         for k in 0..ncell {
             start[k + 1] += start[k];
         }
+        // The spheres in cell order, with what the test reads of them: the cells of a row
+        // along x lie side by side, so each of the nine rows around a sphere is one run.
         let mut fill = start.clone();
-        let mut sorted = vec![0u32; n];
+        let mut by_cell = CellOrder {
+            pos: vec![Vec3::ZERO; n],
+            radius: vec![0.0; n],
+            index: vec![0u32; n],
+            owner: vec![0u32; n],
+        };
         for (i, c) in cells.iter().enumerate() {
             let f = flat(*c);
-            sorted[fill[f] as usize] = i as u32;
+            let k = fill[f] as usize;
             fill[f] += 1;
+            by_cell.pos[k] = spheres.pos[i];
+            by_cell.radius[k] = spheres.radius[i];
+            by_cell.index[k] = i as u32;
+            by_cell.owner[k] = spheres.owner[i];
         }
         // Neighbouring cell indices along one axis, without repeats on small periodic grids.
         let neighbours_1d = |ax: usize, c: usize| -> ([usize; 3], usize) {
@@ -224,6 +235,7 @@ impl NeighborList {
             }
             g
         };
+        let periodic = pbox.periodic.iter().any(|&p| p);
         const CHUNK: usize = 2048;
         let chunks: Vec<Vec<(u32, u32)>> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
@@ -249,23 +261,43 @@ impl NeighborList {
                         cell_gaps(1, pi.y, &ys[..ny]),
                         cell_gaps(2, pi.z, &zs[..nz]),
                     );
+                    let probe = Probe {
+                        pos: pi,
+                        radius: ri,
+                        index: i as u32,
+                        owner: oi,
+                        skin,
+                    };
                     for (&z, &gz) in zs[..nz].iter().zip(&gz) {
                         for (&y, &gy) in ys[..ny].iter().zip(&gy) {
-                            for (&x, &gx) in xs[..nx].iter().zip(&gx) {
-                                if gx + gy + gz > reach2 {
-                                    continue;
-                                }
-                                let f = flat([x, y, z]);
-                                for &j in &sorted[start[f] as usize..start[f + 1] as usize] {
-                                    if j as usize <= i || spheres.owner[j as usize] == oi {
+                            let row = gy + gz;
+                            if row > reach2 {
+                                continue;
+                            }
+                            if periodic {
+                                // A periodic x axis may wrap the row: cell by cell.
+                                for (&x, &gx) in xs[..nx].iter().zip(&gx) {
+                                    if gx + row > reach2 {
                                         continue;
                                     }
-                                    let cut = ri + spheres.radius[j as usize] + skin;
-                                    let d = pbox.min_image(pi - spheres.pos[j as usize]);
-                                    if d.norm2() < cut * cut {
-                                        local.push(j);
-                                    }
+                                    let f = flat([x, y, z]);
+                                    let run = start[f] as usize..start[f + 1] as usize;
+                                    by_cell.test::<true>(&probe, run, pbox, &mut local);
                                 }
+                            } else {
+                                // The cells left within reach are consecutive along x.
+                                let mut kept = xs[..nx]
+                                    .iter()
+                                    .zip(&gx)
+                                    .filter(|&(_, &g)| g + row <= reach2)
+                                    .map(|(&x, _)| x);
+                                let Some(first) = kept.next() else {
+                                    continue;
+                                };
+                                let last = kept.last().unwrap_or(first);
+                                let run = start[flat([first, y, z])] as usize
+                                    ..start[flat([last, y, z]) + 1] as usize;
+                                by_cell.test::<false>(&probe, run, pbox, &mut local);
                             }
                         }
                     }
@@ -278,6 +310,121 @@ impl NeighborList {
         self.pairs.reserve(chunks.iter().map(Vec::len).sum());
         for c in chunks {
             self.pairs.extend_from_slice(&c);
+        }
+    }
+}
+
+/// The spheres sorted by cell, with what the pair test reads of them.
+struct CellOrder {
+    pos: Vec<Vec3>,
+    radius: Vec<f64>,
+    /// Index in [`Spheres`].
+    index: Vec<u32>,
+    owner: Vec<u32>,
+}
+
+/// The sphere whose neighbours are sought.
+struct Probe {
+    pos: Vec3,
+    radius: f64,
+    index: u32,
+    owner: u32,
+    skin: f64,
+}
+
+impl CellOrder {
+    /// Pushes the spheres of the cell-order `run` that pair with `p`: of a higher index, of
+    /// another particle, and closer than the radii plus the skin.
+    #[inline]
+    fn test<const PERIODIC: bool>(
+        &self,
+        p: &Probe,
+        run: std::ops::Range<usize>,
+        pbox: &PeriodicBox,
+        out: &mut Vec<u32>,
+    ) {
+        let (pos, radius) = (&self.pos[run.clone()], &self.radius[run.clone()]);
+        let (index, owner) = (&self.index[run.clone()], &self.owner[run]);
+        for k in 0..pos.len() {
+            let j = index[k];
+            if j <= p.index || owner[k] == p.owner {
+                continue;
+            }
+            let cut = p.radius + radius[k] + p.skin;
+            let d = p.pos - pos[k];
+            let d = if PERIODIC { pbox.min_image(d) } else { d };
+            if d.norm2() < cut * cut {
+                out.push(j);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+
+    /// Every pair by brute force: of different particles, i < j, closer than the radii plus
+    /// the skin (minimum image on periodic axes).
+    fn brute(s: &Spheres, pbox: &PeriodicBox, skin: f64) -> Vec<(u32, u32)> {
+        let mut out = Vec::new();
+        for i in 0..s.len() {
+            for j in i + 1..s.len() {
+                if s.owner[i] == s.owner[j] {
+                    continue;
+                }
+                let cut = s.radius[i] + s.radius[j] + skin;
+                if pbox.min_image(s.pos[i] - s.pos[j]).norm2() < cut * cut {
+                    out.push((i as u32, j as u32));
+                }
+            }
+        }
+        out
+    }
+
+    /// The list is exactly the brute-force one, sorted, for boxes closed and periodic along
+    /// each axis (grids down to one cell per axis), mixed radii, clumps of several spheres
+    /// and spheres outside a closed box.
+    #[test]
+    fn build_matches_brute_force() {
+        let mut rng = Rng::new(3);
+        for case in 0..24 {
+            let periodic = [case & 1 != 0, case & 2 != 0, case & 4 != 0];
+            let len = Vec3::new(
+                rng.uniform(0.004, 0.03),
+                rng.uniform(0.004, 0.03),
+                rng.uniform(0.004, 0.03),
+            );
+            let pbox = PeriodicBox::new(
+                Vec3::new(-0.01, 0.0, 0.002),
+                Vec3::new(-0.01, 0.0, 0.002) + len,
+                periodic,
+            );
+            let n = 60 + 40 * (case % 5);
+            let mut s = Spheres::default();
+            for k in 0..n {
+                // Some spheres a little outside the box, as between checks of a closed one.
+                let p = Vec3::new(
+                    pbox.min.x + rng.uniform(-0.05, 1.05) * len.x,
+                    pbox.min.y + rng.uniform(-0.05, 1.05) * len.y,
+                    pbox.min.z + rng.uniform(-0.05, 1.05) * len.z,
+                );
+                let p = pbox.wrap(p);
+                s.owner.push((k / (1 + case % 3)) as u32);
+                s.body_offset.push(Vec3::ZERO);
+                s.offset.push(Vec3::ZERO);
+                s.pos.push(p);
+                s.radius.push(if case % 2 == 0 {
+                    1e-3
+                } else {
+                    rng.uniform(0.4e-3, 1.6e-3)
+                });
+            }
+            let skin = 0.5e-3;
+            let mut list = NeighborList::new(skin);
+            list.build(&s, &pbox);
+            assert_eq!(list.pairs, brute(&s, &pbox, skin), "case {case}");
         }
     }
 }
