@@ -294,7 +294,7 @@ impl NeighborList {
                                 let Some(first) = kept.next() else {
                                     continue;
                                 };
-                                let last = kept.last().unwrap_or(first);
+                                let last = kept.next_back().unwrap_or(first);
                                 let run = start[flat([first, y, z])] as usize
                                     ..start[flat([last, y, z]) + 1] as usize;
                                 by_cell.test::<false>(&probe, run, pbox, &mut local);
