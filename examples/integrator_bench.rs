@@ -88,6 +88,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     lo,
                     hi,
                     uniform,
+                    clear: false,
                 },
             )
         };

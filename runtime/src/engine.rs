@@ -303,6 +303,9 @@ pub struct Simulation {
     schedule: Schedule,
     next_event: usize,
     forces_stale: bool,
+    /// The plain-sphere drift of this step cleared the forces and torques (for the
+    /// evaluation that follows; taken by it).
+    forces_cleared: bool,
     max_bounding_radius: f64,
     densities: Vec<f64>,
     group_shapes: Vec<(usize, usize)>,
@@ -541,6 +544,7 @@ impl Simulation {
             schedule: scene.schedule.clone(),
             next_event: 0,
             forces_stale: true,
+            forces_cleared: false,
             max_bounding_radius,
             densities: scene.materials.iter().map(|m| m.density).collect(),
             group_shapes: scene.groups.iter().map(|g| (g.shape, g.material)).collect(),
@@ -1090,6 +1094,7 @@ impl Simulation {
             force: &mut p.force,
             torque: &mut p.torque,
             wall_force: &mut self.wall_force,
+            cleared: std::mem::take(&mut self.forces_cleared),
         };
         let out = self.forces.evaluate(&world, &mut self.sets, sums, commit);
         let max_ratio = out.max_ratio;
@@ -1271,8 +1276,10 @@ impl Simulation {
                 lo,
                 hi,
                 uniform: self.uniform_body,
+                clear: self.plain_spheres,
             };
             let (p, g, steps) = (&mut self.particles, self.gravity, (h, self.dt, pre));
+            self.forces_cleared = self.plain_spheres;
             let (moved, out) = if self.plain_spheres {
                 integrate::kick_drift_plain(p, g, steps, spheres)
             } else {

@@ -70,6 +70,10 @@ const PARTS_MIN_RECORDS: usize = 4096;
 /// microseconds of work for spheres, several times that for exact bodies).
 const WALL_BLOCK: usize = 512;
 
+/// Largest candidate list of a plane wall tested on the calling thread alone in a scene of
+/// spheres.
+const WALL_SERIAL: usize = 4096;
+
 /// No precomputed exact-surface geometry for a [`WallContact`].
 const NOT_EXACT: u32 = u32::MAX;
 
@@ -222,6 +226,9 @@ pub struct Sums<'a> {
     pub torque: &'a mut [Vec3],
     /// Force on each wall by the particles, N (overwritten).
     pub wall_force: &'a mut [Vec3],
+    /// Whether `force` and `torque` hold zeros already (the plain-sphere drift clears them
+    /// as it reads them), so that the evaluation need not.
+    pub cleared: bool,
 }
 
 /// The outcome of an evaluation.
@@ -408,8 +415,10 @@ impl Forces {
         for (k, set) in self.next.iter_mut().enumerate() {
             set.resize(counts[k], world.laws[k].state_columns());
         }
-        sums.force.iter_mut().for_each(|f| *f = Vec3::ZERO);
-        sums.torque.iter_mut().for_each(|t| *t = Vec3::ZERO);
+        if !sums.cleared {
+            sums.force.fill(Vec3::ZERO);
+            sums.torque.fill(Vec3::ZERO);
+        }
         sums.wall_force.iter_mut().for_each(|f| *f = Vec3::ZERO);
 
         let jobs: Vec<(usize, usize)> = (0..nk)
@@ -907,47 +916,102 @@ impl Forces {
             match &self.candidates[w] {
                 Some(c) if c.geom == wall.geom => {
                     let lookup = &self.lookup;
-                    // Blocks of candidates in parallel, each with its own contacts (the exact
-                    // ones' geometry indexed within the block), joined in candidate order:
-                    // the same list on any number of threads.
+                    // The contacts of one block of candidates, the exact ones' geometry
+                    // pushed to `geoms` and indexed by their place there plus `base`.
+                    let block = |blk: &[u32],
+                                 found: &mut Vec<WallContact>,
+                                 geoms: &mut Vec<ContactGeom>,
+                                 base: u32| {
+                        if let (None, WallGeom::Plane { point, normal }) = (ex, &wall.geom) {
+                            // Spheres at a plane: first the overlaps of a run of candidates
+                            // with no branch, so that their position loads (far apart in
+                            // memory) overlap each other, then the contacts among them. The
+                            // arithmetic is `WallState::contact`'s.
+                            for part in blk.chunks(64) {
+                                let mut ov = [0.0f64; 64];
+                                for (o, &s) in ov.iter_mut().zip(part) {
+                                    let s = s as usize;
+                                    *o = sph.radius[s] - (sph.pos[s] - *point).dot(*normal);
+                                }
+                                for (&overlap, &s) in ov.iter().zip(part) {
+                                    if !(overlap > 0.0) {
+                                        continue;
+                                    }
+                                    let Some(props) = props_of(s as usize) else {
+                                        continue;
+                                    };
+                                    found.push(WallContact {
+                                        s,
+                                        w: w as u32,
+                                        exact: NOT_EXACT,
+                                        x: sph.pos[s as usize],
+                                        hit: WallHit {
+                                            overlap,
+                                            normal: *normal,
+                                            sub: 0,
+                                        },
+                                        props,
+                                    });
+                                }
+                            }
+                            return;
+                        }
+                        for &s in blk {
+                            let s = s as usize;
+                            let Some(hit) = wall.contact(sph.pos[s], sph.radius[s]) else {
+                                continue;
+                            };
+                            let Some(props) = props_of(s) else {
+                                continue;
+                            };
+                            let mut exact = NOT_EXACT;
+                            if let (true, Some(e)) = (is_exact(s), ex) {
+                                // The lookups are this neighbour-list build's (the overlap
+                                // pass gathers them before).
+                                let g = match lookup.get(s) {
+                                    Some(look) => crate::exact::wall_looked(
+                                        w, wall, s, sph, b, e, look, props,
+                                    ),
+                                    None => crate::exact::wall(w, wall, s, sph, b, e, props),
+                                };
+                                let Some(g) = g else {
+                                    continue;
+                                };
+                                exact = base + geoms.len() as u32;
+                                geoms.push(g);
+                            }
+                            found.push(WallContact {
+                                s: s as u32,
+                                w: w as u32,
+                                exact,
+                                x: sph.pos[s],
+                                hit,
+                                props,
+                            });
+                        }
+                    };
+                    // A few thousand plane tests of spheres cost less than a fork and join (on
+                    // two threads the other thread would mostly wait); an exact body's test
+                    // costs several times a sphere's.
+                    let serial = if ex.is_some() {
+                        WALL_BLOCK
+                    } else {
+                        WALL_SERIAL
+                    };
+                    if c.spheres.len() <= serial {
+                        // Straight into the lists: `xwalls` holds the geometry already found.
+                        block(&c.spheres, &mut self.walls, &mut self.xwalls, 0);
+                        continue;
+                    }
+                    // Blocks of candidates in parallel, each with its own contacts, joined
+                    // in candidate order: the same list on any number of threads.
                     let found: Vec<(Vec<WallContact>, Vec<ContactGeom>)> = c
                         .spheres
                         .par_chunks(WALL_BLOCK)
                         .map(|blk| {
-                            let (mut found, mut geoms) = (Vec::new(), Vec::new());
-                            for &s in blk {
-                                let s = s as usize;
-                                let Some(hit) = wall.contact(sph.pos[s], sph.radius[s]) else {
-                                    continue;
-                                };
-                                let Some(props) = props_of(s) else {
-                                    continue;
-                                };
-                                let mut exact = NOT_EXACT;
-                                if let (true, Some(e)) = (is_exact(s), ex) {
-                                    // The lookups are this neighbour-list build's (the overlap
-                                    // pass gathers them before).
-                                    let g = match lookup.get(s) {
-                                        Some(look) => crate::exact::wall_looked(
-                                            w, wall, s, sph, b, e, look, props,
-                                        ),
-                                        None => crate::exact::wall(w, wall, s, sph, b, e, props),
-                                    };
-                                    let Some(g) = g else {
-                                        continue;
-                                    };
-                                    exact = geoms.len() as u32;
-                                    geoms.push(g);
-                                }
-                                found.push(WallContact {
-                                    s: s as u32,
-                                    w: w as u32,
-                                    exact,
-                                    x: sph.pos[s],
-                                    hit,
-                                    props,
-                                });
-                            }
+                            let (mut found, mut geoms) =
+                                (Vec::with_capacity(blk.len()), Vec::new());
+                            block(blk, &mut found, &mut geoms, 0);
                             (found, geoms)
                         })
                         .collect();
@@ -2277,6 +2341,7 @@ mod tests {
                     force: &mut force,
                     torque: &mut torque,
                     wall_force: &mut wall_force,
+                    cleared: false,
                 };
                 if threads == 0 {
                     scatter(&recs, &mut sums);

@@ -721,6 +721,10 @@ pub struct PlainSpheres<'a> {
     /// same values, so the same bits). *Why:* the pass is bound by memory traffic, and for
     /// spheres the two arrays were 32 of its 380 bytes per particle.
     pub uniform: Option<(f64, Vec3)>,
+    /// Whether each particle's force and torque are set to zero once read, for the force
+    /// evaluation that follows to add into (`forces::Sums::cleared`). *Why:* clearing them
+    /// there was a pass of its own over 48 bytes per particle, on one thread.
+    pub clear: bool,
 }
 
 /// [`kick_drift`] for plain spheres, also writing the sphere centres and telling whether a
@@ -755,28 +759,56 @@ pub fn kick_drift_plain(
         .pos
         .par_chunks_mut(MIN_LEN)
         .zip(s.reference.par_chunks(MIN_LEN));
-    blocks(p)
+    // As `blocks`, with the forces and torques writable (to clear them).
+    let kin = p
+        .pos
+        .par_chunks_mut(MIN_LEN)
+        .zip(p.vel.par_chunks_mut(MIN_LEN))
+        .zip(
+            p.force
+                .par_chunks_mut(MIN_LEN)
+                .zip(p.mass.par_chunks(MIN_LEN)),
+        );
+    let rot = p
+        .quat
+        .par_chunks_mut(MIN_LEN)
+        .zip(p.omega.par_chunks_mut(MIN_LEN))
+        .zip(p.angmom.par_chunks_mut(MIN_LEN))
+        .zip(p.torque.par_chunks_mut(MIN_LEN))
+        .zip(
+            p.inertia
+                .par_chunks(MIN_LEN)
+                .zip(p.isotropic.par_chunks(MIN_LEN)),
+        );
+    let clear = s.clear;
+    kin.zip(rot)
         .zip(sph)
         .map(
             |((((x, v), (f, m)), ((((q, w), l), t), (inertia, iso))), (sp, r))| {
-                plain_block(
+                let found = plain_block(
                     pre,
                     PlainBlock {
                         x,
                         v,
-                        f,
+                        f: &mut *f,
                         m,
                         q,
                         w,
                         l,
-                        t,
+                        t: &mut *t,
                         inertia,
                         iso,
                         sp,
                         r,
                     },
                     &c,
-                )
+                );
+                if clear {
+                    // The block's forces and torques were read just above (in cache).
+                    f.fill(Vec3::ZERO);
+                    t.fill(Vec3::ZERO);
+                }
+                found
             },
         )
         .reduce(|| (false, false), |a, b| (a.0 | b.0, a.1 | b.1))
@@ -814,12 +846,12 @@ struct PlainConsts {
 struct PlainBlock<'a> {
     x: &'a mut [Vec3],
     v: &'a mut [Vec3],
-    f: &'a [Vec3],
+    f: &'a mut [Vec3],
     m: &'a [f64],
     q: &'a mut [Quat],
     w: &'a mut [Vec3],
     l: &'a mut [Vec3],
-    t: &'a [Vec3],
+    t: &'a mut [Vec3],
     inertia: &'a [Vec3],
     iso: &'a [bool],
     sp: &'a mut [Vec3],
@@ -1121,6 +1153,44 @@ mod tests {
             .collect()
     }
 
+    /// `PlainSpheres::clear` zeroes every force and torque after the drift has read them,
+    /// and changes nothing else: the same bits as without it.
+    #[test]
+    fn plain_drift_clears_forces_once_read() {
+        let (g, h, dt) = (Vec3::new(0.0, 0.0, -9.81), 5e-6, 1e-5);
+        for n in [1030, 9] {
+            let mut a = scene(n, 90 + n as u64);
+            a.isotropic.iter_mut().for_each(|i| *i = true);
+            a.inertia
+                .iter_mut()
+                .for_each(|i| *i = Vec3::new(4e-12, 4e-12, 4e-12));
+            assert!(a.force.iter().any(|f| *f != Vec3::ZERO));
+            let mut b = a.clone();
+            let reference = a.pos.clone();
+            let (mut sa, mut sb) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n]);
+            let run = |p: &mut Particles, sp: &mut [Vec3], clear: bool| {
+                let spheres = PlainSpheres {
+                    pos: sp,
+                    reference: &reference,
+                    limit2: 1e-6,
+                    lo: Vec3::new(-1.0, -1.0, -1.0),
+                    hi: Vec3::new(1.0, 1.0, 1.0),
+                    uniform: None,
+                    clear,
+                };
+                kick_drift_plain(p, g, (h, dt, true), spheres)
+            };
+            assert_eq!(run(&mut a, &mut sa, true), run(&mut b, &mut sb, false));
+            assert!(a.force.iter().chain(&a.torque).all(|f| *f == Vec3::ZERO));
+            assert_eq!(bits(&a.pos), bits(&b.pos), "n = {n}");
+            assert_eq!(bits(&a.vel), bits(&b.vel), "n = {n}");
+            assert_eq!(bits(&a.angmom), bits(&b.angmom), "n = {n}");
+            assert_eq!(bits(&a.omega), bits(&b.omega), "n = {n}");
+            assert_eq!(qbits(&a.quat), qbits(&b.quat), "n = {n}");
+            assert_eq!(bits(&sa), bits(&sb), "n = {n}");
+        }
+    }
+
     /// The bits of the orientations `v`.
     fn qbits(v: &[Quat]) -> Vec<u64> {
         v.iter()
@@ -1216,6 +1286,7 @@ mod tests {
                     lo,
                     hi,
                     uniform: uniform.then_some((1e-5, Vec3::new(4e-12, 4e-12, 4e-12))),
+                    clear: false,
                 },
             );
             kick_drift(&mut b, g, h, dt, false);
@@ -1373,6 +1444,7 @@ mod tests {
                         lo: Vec3::new(-1.0, -1.0, -1.0),
                         hi: Vec3::new(1.0, 1.0, 1.0),
                         uniform: None,
+                        clear: false,
                     }
                 }
                 let ra = kick_drift_plain(&mut a2, g, (h, dt, true), spheres(&mut sa, &reference));
@@ -1429,6 +1501,7 @@ mod tests {
                     lo,
                     hi,
                     uniform: uniform.then_some((1e-5, Vec3::new(2e-12, 5e-12, 5e-12))),
+                    clear: false,
                 },
             );
             kick_drift(&mut b, g, h, dt, pre);
