@@ -934,7 +934,10 @@ impl Forces {
                                     *o = sph.radius[s] - (sph.pos[s] - *point).dot(*normal);
                                 }
                                 for (&overlap, &s) in ov.iter().zip(part) {
-                                    if !(overlap > 0.0) {
+                                    // (`overlap > 0`, false for NaN as in `contact`.)
+                                    if overlap.partial_cmp(&0.0)
+                                        != Some(std::cmp::Ordering::Greater)
+                                    {
                                         continue;
                                     }
                                     let Some(props) = props_of(s as usize) else {
