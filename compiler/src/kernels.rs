@@ -48,6 +48,8 @@ pub struct LawInfo {
     pub state_columns: usize,
     /// Whether the law sets a rolling torque.
     pub rolling_torque: bool,
+    /// Whether the law sets both the normal and the tangential force.
+    pub writes_forces: bool,
     /// Whether the law reads `overlap_volume` or `contact_area`.
     pub reads_volume: bool,
     /// Whether the law reads `young_eff` (the automatic time step assumes Hertz contacts of
@@ -195,6 +197,8 @@ pub fn assemble(
             stats: ir.graph.stats,
             state_columns: ir.states.len(),
             rolling_torque: law.writes.contains("rolling_torque"),
+            writes_forces: law.writes.contains("normal_force")
+                && law.writes.contains("tangential_force"),
             reads_volume: reads_volume(law),
             reads_young: law.reads.contains("young_eff"),
         });
@@ -271,6 +275,7 @@ fn contact_law(
         params,
         state_init: ir.states.iter().map(|(_, v)| *v).collect(),
         has_rolling_torque: info.rolling_torque,
+        writes_forces: info.writes_forces,
         reads_volume: info.reads_volume,
         keep_alive: keep.map(|k| k as Arc<dyn Send + Sync>),
     }

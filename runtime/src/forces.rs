@@ -297,14 +297,37 @@ impl<'a> XPairs<'a> {
     }
 }
 
+/// One block's share of a compacted list: `ids` stays as long as the block (every entry is
+/// written before the count says whether to keep it), of which the first `n` count. *Why:*
+/// truncated and grown again every step, the list was zero-filled every step.
+#[derive(Debug, Default, Clone)]
+struct Kept {
+    ids: Vec<u32>,
+    n: usize,
+}
+
+impl Kept {
+    /// The buffer made `len` long (zero-filled only where it grows), nothing kept.
+    fn reset(&mut self, len: usize) -> &mut [u32] {
+        self.ids.resize(len, 0);
+        self.n = 0;
+        &mut self.ids
+    }
+
+    /// The kept entries.
+    fn kept(&self) -> &[u32] {
+        &self.ids[..self.n]
+    }
+}
+
 /// The reusable buffers of the force evaluation.
 #[derive(Debug, Default)]
 pub struct Forces {
-    blocks: Vec<Vec<u32>>,
+    blocks: Vec<Kept>,
     /// Touching neighbour-list pairs (indices into `nlist.pairs`), in list order.
     touch: Vec<u32>,
     /// Per block, the candidate pairs with an exact body whose bounding spheres overlap.
-    xblocks: Vec<Vec<u32>>,
+    xblocks: Vec<Kept>,
     /// Those candidates, in list order.
     xcand: Vec<u32>,
     /// Per sphere, whether it stands for a surface of its own (this evaluation's).
@@ -569,7 +592,7 @@ impl Forces {
     fn find_pairs(&mut self, world: &World) {
         let pairs = &world.nlist.pairs;
         let nb = pairs.len().div_ceil(PAIR_BLOCK);
-        self.blocks.resize(nb, Vec::new());
+        self.blocks.resize(nb, Kept::default());
         if let Some(ex) = &world.exact {
             self.find_pairs_mixed(world, ex);
             return;
@@ -587,8 +610,8 @@ impl Forces {
             .for_each(|(blk, out)| {
                 let lo = blk * PAIR_BLOCK;
                 let hi = (lo + PAIR_BLOCK).min(pairs.len());
-                out.clear();
-                out.resize(hi - lo, 0);
+                let kept = out;
+                let out = kept.reset(hi - lo);
                 let mut m = 0;
                 if let (false, true, Some(rs2)) = (periodic, all_interact, single_rs2) {
                     // The usual scene (one radius, one material, no periodic axis): the test
@@ -599,7 +622,7 @@ impl Forces {
                         out[m] = (lo + q) as u32;
                         m += touching as usize;
                     }
-                    out.truncate(m);
+                    kept.n = m;
                     return;
                 }
                 for (q, &(i, j)) in pairs[lo..hi].iter().enumerate() {
@@ -620,11 +643,11 @@ impl Forces {
                     out[m] = (lo + q) as u32;
                     m += touching as usize;
                 }
-                out.truncate(m);
+                kept.n = m;
             });
         self.touch.clear();
         for blk in &self.blocks {
-            self.touch.extend_from_slice(blk);
+            self.touch.extend_from_slice(blk.kept());
         }
     }
 
@@ -633,7 +656,7 @@ impl Forces {
     fn find_pairs_mixed(&mut self, world: &World, ex: &Exact) {
         let pairs = &world.nlist.pairs;
         let nb = self.blocks.len();
-        self.xblocks.resize(nb, Vec::new());
+        self.xblocks.resize(nb, Kept::default());
         let (sph, pbox) = (world.spheres, world.pbox);
         let (b, table, nmat) = (&world.bodies, world.table, world.nmat);
         let periodic = pbox.periodic.iter().any(|&p| p);
@@ -660,10 +683,8 @@ impl Forces {
             .for_each(|(blk, (out, xout))| {
                 let lo = blk * PAIR_BLOCK;
                 let hi = (lo + PAIR_BLOCK).min(pairs.len());
-                out.clear();
-                xout.clear();
-                out.resize(hi - lo, 0);
-                xout.resize(hi - lo, 0);
+                let (kept, xkept) = (out, xout);
+                let (out, xout) = (kept.reset(hi - lo), xkept.reset(hi - lo));
                 let (mut m, mut mx) = (0, 0);
                 for (q, &(i, j)) in pairs[lo..hi].iter().enumerate() {
                     let (i, j) = (i as usize, j as usize);
@@ -685,16 +706,16 @@ impl Forces {
                     m += (touching & !x) as usize;
                     mx += (touching & x) as usize;
                 }
-                out.truncate(m);
-                xout.truncate(mx);
+                kept.n = m;
+                xkept.n = mx;
             });
         self.touch.clear();
         for blk in &self.blocks {
-            self.touch.extend_from_slice(blk);
+            self.touch.extend_from_slice(blk.kept());
         }
         self.xcand.clear();
         for blk in &self.xblocks {
-            self.xcand.extend_from_slice(blk);
+            self.xcand.extend_from_slice(blk.kept());
         }
     }
 
@@ -1471,8 +1492,11 @@ unsafe fn chunk(
             *d = src.get(f as usize).copied().unwrap_or(init);
         }
     }
-    // Outputs a law does not write must read as zero.
-    let nout = if law.has_rolling_torque {
+    // Outputs a law does not write must read as zero (the rolling torque is read only from
+    // a law that writes it).
+    let nout = if law.writes_forces {
+        0
+    } else if law.has_rolling_torque {
         CONTACT_OUTPUT_COLUMNS
     } else {
         col::OUT_ROLLING_TORQUE

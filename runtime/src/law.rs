@@ -101,6 +101,9 @@ pub struct ContactLaw {
     pub state_init: Vec<f64>,
     /// Whether the law writes a rolling torque (otherwise the engine skips it).
     pub has_rolling_torque: bool,
+    /// Whether the kernel writes `normal_force` and every component of `tangential_force`
+    /// for every contact (otherwise the engine sets those columns to zero before the call).
+    pub writes_forces: bool,
     /// Whether the law reads `overlap_volume` or `contact_area` (otherwise the engine leaves
     /// those columns unset and keeps the penetration normal of polyhedra).
     pub reads_volume: bool,

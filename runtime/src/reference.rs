@@ -159,6 +159,7 @@ pub fn hertz_mindlin(restitution: f64, friction: f64) -> ContactLaw {
         params: vec![restitution, friction],
         state_init: vec![0.0; 3],
         has_rolling_torque: false,
+        writes_forces: true,
         reads_volume: false,
         keep_alive: None,
     }
@@ -226,6 +227,7 @@ pub fn linear_spring_dashpot(
         params: vec![restitution, friction, stiffness, tangential_damping],
         state_init: Vec::new(),
         has_rolling_torque: false,
+        writes_forces: true,
         reads_volume: false,
         keep_alive: None,
     }
@@ -272,6 +274,7 @@ pub fn feng_volume(kv: f64, cn: f64) -> ContactLaw {
         params: vec![kv, cn],
         state_init: Vec::new(),
         has_rolling_torque: false,
+        writes_forces: true,
         reads_volume: true,
         keep_alive: None,
     }
