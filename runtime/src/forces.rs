@@ -371,6 +371,9 @@ pub struct Forces {
     /// Contacts of each interaction as global contact indices (only with several).
     items: Vec<Vec<u32>>,
     rec: Vec<ForceRec>,
+    /// Each record's particles (i, j), again on their own: the parallel scatter reads these
+    /// to find its records, and the rest of a record only where it acts on its particles.
+    rec_ij: Vec<[u32; 2]>,
     /// The sets being built (swapped with the committed ones).
     next: Vec<ContactSet>,
 }
@@ -404,6 +407,7 @@ impl Forces {
         let npairs = nsph + self.xpairs().len();
         let total = npairs + self.walls.len();
         self.rec.resize(total, ForceRec::default());
+        self.rec_ij.resize(total, [0; 2]);
         if self.next.len() != nk {
             self.next = (0..nk).map(|_| ContactSet::default()).collect();
         }
@@ -465,10 +469,11 @@ impl Forces {
             xwalls,
             items,
             rec,
+            rec_ij,
             next,
             ..
         } = self;
-        let recp = Shared(rec.as_mut_ptr());
+        let recp = (Shared(rec.as_mut_ptr()), Shared(rec_ij.as_mut_ptr()));
         let outs: Vec<(Shared<u64>, Shared<f64>, usize)> = next
             .iter_mut()
             .map(|s| {
@@ -569,7 +574,7 @@ impl Forces {
         } else {
             0
         };
-        scatter_parts(&rec[from..], &mut sums, threads);
+        scatter_parts(&rec[from..], &rec_ij[from..], &mut sums, threads);
         if commit {
             for (set, next) in sets.iter_mut().zip(next.iter_mut()) {
                 std::mem::swap(set, next);
@@ -1151,7 +1156,8 @@ impl Forces {
 ///
 /// # Safety
 /// `keys` and `state` point to the new set's `n` keys and `n × state_columns` values,
-/// `rec` to one record per contact; no other thread touches this chunk's entries.
+/// `rec` to one record per contact (and to its particles on their own); no other thread
+/// touches this chunk's entries.
 #[allow(clippy::too_many_arguments)]
 unsafe fn chunk(
     world: &World,
@@ -1162,7 +1168,7 @@ unsafe fn chunk(
     prev: &ContactSet,
     keys: Shared<u64>,
     state: Shared<f64>,
-    rec: Shared<ForceRec>,
+    rec: (Shared<ForceRec>, Shared<[u32; 2]>),
     s: &mut Scratch,
     sums: Option<&mut Sums>,
 ) -> (f64, Option<(usize, usize)>) {
@@ -1634,7 +1640,8 @@ unsafe fn chunk(
         None => {
             for o in 0..len {
                 // SAFETY: this chunk's own record.
-                let r = unsafe { &mut *rec.ptr().add(gi(o)) };
+                let (r, ij) =
+                    unsafe { (&mut *rec.0.ptr().add(gi(o)), &mut *rec.1.ptr().add(gi(o))) };
                 *r = ForceRec {
                     i: pi[o],
                     j: pj[o],
@@ -1642,6 +1649,7 @@ unsafe fn chunk(
                     ta: at3(&ta, o),
                     tb: at3(&tb, o),
                 };
+                *ij = [pi[o], pj[o]];
             }
         }
     }
@@ -2064,7 +2072,8 @@ fn scatter(recs: &[ForceRec], sums: &mut Sums) {
 /// a range of particles (and the first also the walls) and goes through all the records in
 /// order, adding those that act on its own; every particle thus receives its terms in
 /// record order, as from [`scatter`]. The ranges split the records' particles i evenly.
-fn scatter_parts(recs: &[ForceRec], sums: &mut Sums, threads: usize) {
+/// `ij` holds each record's (i, j): a thread reads the rest of the records it adds only.
+fn scatter_parts(recs: &[ForceRec], ij: &[[u32; 2]], sums: &mut Sums, threads: usize) {
     let n = sums.force.len();
     let parts = threads.min(recs.len() / PARTS_MIN_RECORDS).max(1);
     if parts == 1 {
@@ -2096,22 +2105,25 @@ fn scatter_parts(recs: &[ForceRec], sums: &mut Sums, threads: usize) {
         .for_each(|(lo, force, torque, mut wall)| {
             let hi = lo + force.len();
             let mine = |p: usize| (lo..hi).contains(&p);
-            for r in recs {
-                let i = r.i as usize;
-                if mine(i) {
+            let walls = wall.is_some();
+            for (r, &[i, j]) in recs.iter().zip(ij) {
+                let (i, wall_j) = (i as usize, j & WALL_J != 0);
+                let (add_i, add_j) = (mine(i), !wall_j && mine(j as usize));
+                if !(add_i | add_j | (wall_j & walls)) {
+                    continue;
+                }
+                if add_i {
                     force[i - lo] += r.f;
                     torque[i - lo] += r.ta;
                 }
-                if r.j & WALL_J != 0 {
+                if wall_j {
                     if let Some(w) = wall.as_deref_mut() {
-                        w[(r.j & !WALL_J) as usize] -= r.f;
+                        w[(j & !WALL_J) as usize] -= r.f;
                     }
-                } else {
-                    let j = r.j as usize;
-                    if mine(j) {
-                        force[j - lo] -= r.f;
-                        torque[j - lo] += r.tb;
-                    }
+                } else if add_j {
+                    let j = j as usize;
+                    force[j - lo] -= r.f;
+                    torque[j - lo] += r.tb;
                 }
             }
         });
@@ -2377,7 +2389,8 @@ mod tests {
                         .num_threads(threads)
                         .build()
                         .expect("a thread pool");
-                    pool.install(|| scatter_parts(&recs, &mut sums, threads));
+                    let ij: Vec<[u32; 2]> = recs.iter().map(|r| [r.i, r.j]).collect();
+                    pool.install(|| scatter_parts(&recs, &ij, &mut sums, threads));
                 }
                 let bits = |v: &[Vec3]| -> Vec<u64> {
                     v.iter()
