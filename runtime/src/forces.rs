@@ -1459,31 +1459,32 @@ unsafe fn chunk(
     // the copy column by column: the merge's branches stay out of the copy, and each state
     // column is read and written as one stream.
     let from = &mut s.from[..len];
-    let mut fresh = 0usize;
+    // The usual chunk of a settled bed: no contact made or lost, so its keys are one run of
+    // the last set's, found by comparing the two slices (no merge), and its state is copied
+    // as a block. Otherwise no such run exists (a run starts at the first key's place).
+    let mut run = None;
     if carry {
         let pk = prev.keys.as_slice();
         // The contacts before this chunk mostly were there last step too: the first key's
         // place is near `base`.
         let mut q = partition_near(pk, base, my_keys[0]);
-        for (f, key) in from.iter_mut().zip(my_keys) {
-            while q < pk.len() && pk[q] < *key {
-                q += 1;
+        if pk.get(q..q + len) == Some(my_keys) {
+            run = Some(q);
+        } else {
+            for (f, key) in from.iter_mut().zip(my_keys) {
+                while q < pk.len() && pk[q] < *key {
+                    q += 1;
+                }
+                *f = if q < pk.len() && pk[q] == *key {
+                    q as u32
+                } else {
+                    NEW_CONTACT
+                };
             }
-            *f = if q < pk.len() && pk[q] == *key {
-                q as u32
-            } else {
-                NEW_CONTACT
-            };
-            fresh += (*f == NEW_CONTACT) as usize;
         }
     } else {
         from.fill(NEW_CONTACT);
     }
-    // The usual chunk of a settled bed: no contact made or lost, so its state is one run of
-    // the last set's (the found indices strictly increase), copied as a block.
-    let run = (carry && fresh == 0 && len > 0)
-        .then(|| from[0] as usize)
-        .filter(|&f0| from[len - 1] as usize - f0 == len - 1);
     for sc in 0..ns {
         let init = law.state_init[sc];
         let src: &[f64] = if carry { prev.state_column(sc) } else { &[] };
