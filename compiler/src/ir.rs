@@ -609,6 +609,17 @@ fn exact_reciprocal(c: f64) -> bool {
 pub enum Params<'a> {
     /// Values known now: folded into the code (one specialised kernel per interaction).
     Fixed(&'a [f64]),
+    /// An interaction's values as with `Fixed`, and its effective moduli (E*, G*) folded in
+    /// for the `young_eff` and `shear_eff` inputs: an interaction is one pair of materials,
+    /// so those columns hold the same two values for every one of its contacts (the engine's
+    /// `dem_runtime::contact::effective_moduli` of the same materials). *Why:* what depends
+    /// on them alone (√(2 E*), say) is then computed once per call, not per contact.
+    Pair {
+        /// The parameter values, as for `Fixed`.
+        params: &'a [f64],
+        /// E* and G*, Pa.
+        moduli: (f64, f64),
+    },
     /// Read from the parameter block at run time (one kernel for every interaction).
     Block,
 }
@@ -741,6 +752,21 @@ pub fn lower(law: &CheckedLaw, params: Params<'_>) -> Result<LawIr, LowerError> 
         };
         l.env.insert(p.name.to_string(), v);
     }
+    if let Params::Pair {
+        moduli: (ye, ge), ..
+    } = params
+    {
+        for (name, value) in [("young_eff", ye), ("shear_eff", ge)] {
+            if l.env.contains_key(name) {
+                let id = l.g.c(value);
+                l.env.insert(name.to_string(), Val::S(id));
+            }
+        }
+    }
+    let params = match params {
+        Params::Pair { params, .. } => Params::Fixed(params),
+        p => p,
+    };
     // Parameters.
     let layout = param_layout(law);
     if let Params::Fixed(vals) = &params {
@@ -755,7 +781,7 @@ pub fn lower(law: &CheckedLaw, params: Params<'_>) -> Result<LawIr, LowerError> 
     }
     for (slot, name) in layout.iter().enumerate() {
         let id = match &params {
-            Params::Fixed(vals) => l.g.c(vals[slot]),
+            Params::Fixed(vals) | Params::Pair { params: vals, .. } => l.g.c(vals[slot]),
             Params::Block => l.g.add(Node::Param(slot as u16)),
         };
         l.env.insert(name.clone(), Val::S(id));

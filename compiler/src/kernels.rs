@@ -25,7 +25,8 @@ pub enum LawEngine {
 /// Whether the pair's parameters are folded into the code.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Specialise {
-    /// One kernel per interaction, its parameters constants (the default).
+    /// One kernel per interaction, its parameters and effective moduli constants (the
+    /// default).
     PerPair,
     /// Parameters read from the block at run time.
     Generic,
@@ -182,11 +183,24 @@ pub fn assemble(
                 })
             }
         };
+        let moduli = match (
+            scene.materials.get(i.materials[0]),
+            scene.materials.get(i.materials[1]),
+        ) {
+            (Some(ma), Some(mb)) => Some(dem_runtime::contact::effective_moduli(
+                ma.young, ma.poisson, mb.young, mb.poisson,
+            )),
+            _ => None,
+        };
         let ir = lower(
             law,
-            match specialise {
-                Specialise::PerPair => Params::Fixed(&block),
-                Specialise::Generic => Params::Block,
+            match (specialise, moduli) {
+                (Specialise::PerPair, Some(moduli)) => Params::Pair {
+                    params: &block,
+                    moduli,
+                },
+                (Specialise::PerPair, None) => Params::Fixed(&block),
+                (Specialise::Generic, _) => Params::Block,
             },
         )?;
         info.push(LawInfo {

@@ -508,3 +508,70 @@ fn batch_sizes() {
         assert_eq!(oj, oi);
     }
 }
+
+/// An interaction's effective moduli folded in (`Params::Pair`, what `kernels::assemble`
+/// builds) give the bits of the same kernel reading them from the `young_eff` and
+/// `shear_eff` columns, for every stdlib contact law: the folding evaluates the same
+/// operations on the same values.
+#[test]
+fn folded_moduli_give_the_columns_bits() {
+    let mut r = Rng(0x5eed_0f_e5);
+    let mut laws = 0;
+    for sl in stdlib::laws() {
+        let law = &sl.law;
+        let params = random_params(law, &mut r);
+        let fixed = lower(law, Params::Fixed(&params)).unwrap();
+        let cols = columns(&input_ports(fixed.kind));
+        let at = |name: &str| cols.iter().position(|c| c == name);
+        let (Some(ye_c), Some(ge_c)) = (at("young_eff"), at("shear_eff")) else {
+            continue;
+        };
+        laws += 1;
+        let moduli = (r.uniform(1e5, 1e10), r.uniform(1e5, 1e10));
+        let pair = lower(
+            law,
+            Params::Pair {
+                params: &params,
+                moduli,
+            },
+        )
+        .unwrap();
+        let compiled = jit::compile(&[&fixed, &pair]).unwrap();
+        let n = 4_001;
+        let mut inputs = random_inputs(&fixed, n, &mut r);
+        inputs[ye_c].fill(moduli.0);
+        inputs[ge_c].fill(moduli.1);
+        let state0 = random_state(&fixed, n, &mut r);
+        let (pf, pp) = (Program::new(&fixed), Program::new(&pair));
+        let (of, sf) = run_batch(
+            Some(compiled.kernels[0]),
+            &pf,
+            &fixed,
+            &inputs,
+            &params,
+            &state0,
+        );
+        let (op, sp) = run_batch(
+            Some(compiled.kernels[1]),
+            &pp,
+            &pair,
+            &inputs,
+            &params,
+            &state0,
+        );
+        let (oi, si) = run_batch(None, &pp, &pair, &inputs, &params, &state0);
+        for (c, (name, _)) in fixed.outputs.iter().enumerate() {
+            for k in 0..n {
+                assert!(same(of[c][k], op[c][k]), "{} {name}[{k}]", law.name);
+                assert!(same(oi[c][k], op[c][k]), "{} interp {name}[{k}]", law.name);
+            }
+        }
+        for s in 0..sf.len() {
+            for k in 0..n {
+                assert!(same(sf[s][k], sp[s][k]), "{} state {s}", law.name);
+                assert!(same(si[s][k], sp[s][k]), "{} interp state {s}", law.name);
+            }
+        }
+    }
+    assert!(laws >= 6, "{laws} stdlib laws read the moduli");
+}
