@@ -515,7 +515,7 @@ fn batch_sizes() {
 /// operations on the same values.
 #[test]
 fn folded_moduli_give_the_columns_bits() {
-    let mut r = Rng(0x5eed_0f_e5);
+    let mut r = Rng(0x5eed_0fe5);
     let mut laws = 0;
     for sl in stdlib::laws() {
         let law = &sl.law;
