@@ -40,7 +40,9 @@ const N: usize = 128;
 const CALLS: usize = 20_000;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let std_law = &stdlib::find("hertz_mindlin").ok_or("no stdlib hertz_mindlin")?.law;
+    let std_law = &stdlib::find("hertz_mindlin")
+        .ok_or("no stdlib hertz_mindlin")?
+        .law;
     let file = dem_grammar::parse(VARIANT).map_err(|e| format!("{e:?}"))?;
     let Some(dem_grammar::ast::Item::Law(l)) = file.items.into_iter().next() else {
         return Err("not a law".into());

@@ -60,7 +60,7 @@ const STRIDE: usize = CHUNK + 8;
 /// A contact not in the last committed set (its state starts from the law's initial one).
 const NEW_CONTACT: u32 = u32::MAX;
 
-/// Marks a wall in [`ForceRec::j`].
+/// Marks a wall in a record's particle j (`Forces::rec_ij`).
 const WALL_J: u32 = 1 << 31;
 
 /// Records per thread below which [`scatter_parts`] sums on one thread.
@@ -94,9 +94,6 @@ struct WallContact {
 /// What one contact adds to the particles: force on i (−f on j), torques on i and j.
 #[derive(Debug, Clone, Copy, Default)]
 struct ForceRec {
-    i: u32,
-    /// Particle j, or the wall index with [`WALL_J`] set.
-    j: u32,
     f: Vec3,
     ta: Vec3,
     tb: Vec3,
@@ -371,8 +368,9 @@ pub struct Forces {
     /// Contacts of each interaction as global contact indices (only with several).
     items: Vec<Vec<u32>>,
     rec: Vec<ForceRec>,
-    /// Each record's particles (i, j), again on their own: the parallel scatter reads these
-    /// to find its records, and the rest of a record only where it acts on its particles.
+    /// Each record's particles (i, j; j the wall index with [`WALL_J`] set for a wall), apart
+    /// from the values: the parallel scatter scans these, and reads a record's values only
+    /// where it acts on its own particles.
     rec_ij: Vec<[u32; 2]>,
     /// The sets being built (swapped with the committed ones).
     next: Vec<ContactSet>,
@@ -589,7 +587,8 @@ impl Forces {
             pair_contacts: npairs,
             wall_contacts: walls.len(),
             max_ratio: f64::from_bits(max_ratio.into_inner()),
-            non_finite: bad_particle.or_else(|| (bad != usize::MAX).then(|| rec[bad].i as usize)),
+            non_finite: bad_particle
+                .or_else(|| (bad != usize::MAX).then(|| rec_ij[bad][0] as usize)),
         }
     }
 
@@ -1644,8 +1643,6 @@ unsafe fn chunk(
                 let (r, ij) =
                     unsafe { (&mut *rec.0.ptr().add(gi(o)), &mut *rec.1.ptr().add(gi(o))) };
                 *r = ForceRec {
-                    i: pi[o],
-                    j: pj[o],
                     f: at3(&ff, o),
                     ta: at3(&ta, o),
                     tb: at3(&tb, o),
@@ -2054,15 +2051,15 @@ fn pair_arith_body(c: PairCols) -> f64 {
 
 /// Adds the records to the sums, in order.
 #[inline(always)]
-fn scatter(recs: &[ForceRec], sums: &mut Sums) {
-    for r in recs {
-        let i = r.i as usize;
+fn scatter(recs: &[ForceRec], ij: &[[u32; 2]], sums: &mut Sums) {
+    for (r, &[i, j]) in recs.iter().zip(ij) {
+        let i = i as usize;
         sums.force[i] += r.f;
         sums.torque[i] += r.ta;
-        if r.j & WALL_J != 0 {
-            sums.wall_force[(r.j & !WALL_J) as usize] -= r.f;
+        if j & WALL_J != 0 {
+            sums.wall_force[(j & !WALL_J) as usize] -= r.f;
         } else {
-            let j = r.j as usize;
+            let j = j as usize;
             sums.force[j] -= r.f;
             sums.torque[j] += r.tb;
         }
@@ -2073,19 +2070,19 @@ fn scatter(recs: &[ForceRec], sums: &mut Sums) {
 /// a range of particles (and the first also the walls) and goes through all the records in
 /// order, adding those that act on its own; every particle thus receives its terms in
 /// record order, as from [`scatter`]. The ranges split the records' particles i evenly.
-/// `ij` holds each record's (i, j): a thread reads the rest of the records it adds only.
+/// `ij` holds each record's (i, j): a thread reads the values of the records it adds only.
 fn scatter_parts(recs: &[ForceRec], ij: &[[u32; 2]], sums: &mut Sums, threads: usize) {
     let n = sums.force.len();
     let parts = threads.min(recs.len() / PARTS_MIN_RECORDS).max(1);
     if parts == 1 {
-        scatter(recs, sums);
+        scatter(recs, ij, sums);
         return;
     }
     let mut bounds: Vec<usize> = (0..=parts)
         .map(|t| match t {
             0 => 0,
             t if t == parts => n,
-            t => recs[t * recs.len() / parts].i as usize,
+            t => ij[t * recs.len() / parts][0] as usize,
         })
         .collect();
     for t in 1..bounds.len() {
@@ -2351,26 +2348,24 @@ mod tests {
         let n = 3000;
         let mut v = |s: f64| Vec3::new(rng.uniform(-s, s), rng.uniform(-s, s), rng.uniform(-s, s));
         for count in [10, 5000, 40_000] {
-            let mut recs: Vec<ForceRec> = (0..count)
+            let (mut recs, mut ij): (Vec<ForceRec>, Vec<[u32; 2]>) = (0..count)
                 .map(|k| {
                     let i = (k * (n - 40) / count) as u32;
-                    ForceRec {
-                        i,
-                        j: i + 1 + (k % 37) as u32,
+                    let r = ForceRec {
                         f: v(1.0),
                         ta: v(1e-3),
                         tb: v(1e-3),
-                    }
+                    };
+                    (r, [i, i + 1 + (k % 37) as u32])
                 })
-                .collect();
+                .unzip();
             for k in 0..count / 10 {
                 recs.push(ForceRec {
-                    i: ((k * 7919) % n) as u32,
-                    j: WALL_J | (k % 3) as u32,
                     f: v(1.0),
                     ta: v(1e-3),
                     tb: Vec3::ZERO,
                 });
+                ij.push([((k * 7919) % n) as u32, WALL_J | (k % 3) as u32]);
             }
             let start = |k: usize| Vec3::new(k as f64 * 1e-3, -1.0, 0.5);
             let run = |threads: usize| {
@@ -2384,13 +2379,12 @@ mod tests {
                     cleared: false,
                 };
                 if threads == 0 {
-                    scatter(&recs, &mut sums);
+                    scatter(&recs, &ij, &mut sums);
                 } else {
                     let pool = rayon::ThreadPoolBuilder::new()
                         .num_threads(threads)
                         .build()
                         .expect("a thread pool");
-                    let ij: Vec<[u32; 2]> = recs.iter().map(|r| [r.i, r.j]).collect();
                     pool.install(|| scatter_parts(&recs, &ij, &mut sums, threads));
                 }
                 let bits = |v: &[Vec3]| -> Vec<u64> {

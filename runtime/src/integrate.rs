@@ -671,30 +671,38 @@ mod lane {
 /// One block of [`blocks`]: position, velocity, force, mass; orientation, angular
 /// velocity, angular momentum, torque, inertia, isotropy.
 type Block<'a> = (
-    ((&'a mut [Vec3], &'a mut [Vec3]), (&'a [Vec3], &'a [f64])),
+    (
+        (&'a mut [Vec3], &'a mut [Vec3]),
+        (&'a mut [Vec3], &'a [f64]),
+    ),
     (
         (
             ((&'a mut [Quat], &'a mut [Vec3]), &'a mut [Vec3]),
-            &'a [Vec3],
+            &'a mut [Vec3],
         ),
         (&'a [Vec3], &'a [bool]),
     ),
 );
 
 /// The particles in blocks of [`MIN_LEN`], each a plain loop over equal-length slices for
-/// the caller (a zip of ten per-element iterators does not optimise as well).
+/// the caller (a zip of ten per-element iterators does not optimise as well). Forces and
+/// torques are writable, for [`kick_drift_plain`] to clear them.
 fn blocks(p: &mut Particles) -> impl IndexedParallelIterator<Item = Block<'_>> {
     let kin = p
         .pos
         .par_chunks_mut(MIN_LEN)
         .zip(p.vel.par_chunks_mut(MIN_LEN))
-        .zip(p.force.par_chunks(MIN_LEN).zip(p.mass.par_chunks(MIN_LEN)));
+        .zip(
+            p.force
+                .par_chunks_mut(MIN_LEN)
+                .zip(p.mass.par_chunks(MIN_LEN)),
+        );
     let rot = p
         .quat
         .par_chunks_mut(MIN_LEN)
         .zip(p.omega.par_chunks_mut(MIN_LEN))
         .zip(p.angmom.par_chunks_mut(MIN_LEN))
-        .zip(p.torque.par_chunks(MIN_LEN))
+        .zip(p.torque.par_chunks_mut(MIN_LEN))
         .zip(
             p.inertia
                 .par_chunks(MIN_LEN)
@@ -759,29 +767,8 @@ pub fn kick_drift_plain(
         .pos
         .par_chunks_mut(MIN_LEN)
         .zip(s.reference.par_chunks(MIN_LEN));
-    // As `blocks`, with the forces and torques writable (to clear them).
-    let kin = p
-        .pos
-        .par_chunks_mut(MIN_LEN)
-        .zip(p.vel.par_chunks_mut(MIN_LEN))
-        .zip(
-            p.force
-                .par_chunks_mut(MIN_LEN)
-                .zip(p.mass.par_chunks(MIN_LEN)),
-        );
-    let rot = p
-        .quat
-        .par_chunks_mut(MIN_LEN)
-        .zip(p.omega.par_chunks_mut(MIN_LEN))
-        .zip(p.angmom.par_chunks_mut(MIN_LEN))
-        .zip(p.torque.par_chunks_mut(MIN_LEN))
-        .zip(
-            p.inertia
-                .par_chunks(MIN_LEN)
-                .zip(p.isotropic.par_chunks(MIN_LEN)),
-        );
     let clear = s.clear;
-    kin.zip(rot)
+    blocks(p)
         .zip(sph)
         .map(
             |((((x, v), (f, m)), ((((q, w), l), t), (inertia, iso))), (sp, r))| {
