@@ -959,10 +959,9 @@ impl Forces {
                                     *o = sph.radius[s] - (sph.pos[s] - *point).dot(*normal);
                                 }
                                 for (&overlap, &s) in ov.iter().zip(part) {
-                                    // (`overlap > 0`, false for NaN as in `contact`.)
-                                    if overlap.partial_cmp(&0.0)
-                                        != Some(std::cmp::Ordering::Greater)
-                                    {
+                                    // No contact unless `overlap > 0` (not for NaN), as in
+                                    // `contact`.
+                                    if overlap.is_nan() || overlap <= 0.0 {
                                         continue;
                                     }
                                     let Some(props) = props_of(s as usize) else {
