@@ -1574,6 +1574,12 @@ unsafe fn chunk(
         (f, rolling)
     };
     let gi = |o: usize| items.map_or(base + o, |it| it[base + o] as usize);
+    // Plain spheres of one radius without a rolling torque: the levers of a pair are exact
+    // opposites (0 − n·a and 0 + n·a, with the same arm a), so τ_b = b × (−f) − 0 is
+    // τ_a = a × f + 0 but for the sign of a zero, which no sum tells apart (a sum from +0
+    // never holds −0). τ_a then serves for both, and τ_b is not formed. A wall's τ_b is
+    // never read. *Why:* three columns fewer to write and read in the densest scenes.
+    let same_arms = fast && world.single_radius.is_some() && roll.is_none();
     let w = s.work.as_mut_ptr();
     // SAFETY: distinct work columns, `len` ≤ CHUNK values each; the mutable slices end with
     // the call, before the shared ones below are made.
@@ -1594,6 +1600,7 @@ unsafe fn chunk(
             f: w3(wk::FORCE),
             ta: w3(wk::TORQUE_A),
             tb: w3(wk::TORQUE_B),
+            with_b: !same_arms,
         });
     }
     // SAFETY: work columns written just above, read only from here on.
@@ -1601,7 +1608,8 @@ unsafe fn chunk(
         let c = |k: usize| std::slice::from_raw_parts(w.add((cl + k) * STRIDE) as *const f64, len);
         [c(0), c(1), c(2)]
     };
-    let (ff, ta, tb) = (r3(wk::FORCE), r3(wk::TORQUE_A), r3(wk::TORQUE_B));
+    let (ff, ta) = (r3(wk::FORCE), r3(wk::TORQUE_A));
+    let tb = if same_arms { ta } else { r3(wk::TORQUE_B) };
     let finite = ff.iter().all(|c| c.iter().all(|v| v.is_finite()))
         && roll.is_none_or(|(x, y, z)| [x, y, z].iter().all(|c| c.iter().all(|v| v.is_finite())));
     let (pi, pj) = (&s.pi[..len], &s.pj[..len]);
@@ -1860,6 +1868,8 @@ struct ForceCols<'a> {
     f: [&'a mut [f64]; 3],
     ta: [&'a mut [f64]; 3],
     tb: [&'a mut [f64]; 3],
+    /// Whether to form τ_b (left unset otherwise: see `chunk`'s `same_arms`).
+    with_b: bool,
 }
 
 /// Force and torques of every contact of a chunk over columns (vectorised; AVX where the
@@ -1900,15 +1910,21 @@ fn force_arith_body(c: ForceCols) {
         Some(r) => (r, true),
         None => ([z, z, z], false),
     };
-    force_cols(
-        c.n, c.fnorm, c.ft, c.la, c.lb, r, roll, fx, fy, fz, ax, ay, az, bx, by, bz,
-    );
+    if c.with_b {
+        force_cols::<true>(
+            c.n, c.fnorm, c.ft, c.la, c.lb, r, roll, fx, fy, fz, ax, ay, az, bx, by, bz,
+        );
+    } else {
+        force_cols::<false>(
+            c.n, c.fnorm, c.ft, c.la, c.lb, r, roll, fx, fy, fz, ax, ay, az, bx, by, bz,
+        );
+    }
 }
 
-/// The loops of [`force_arith_body`], one slice per argument.
+/// The loops of [`force_arith_body`], one slice per argument; τ_b only with `B`.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn force_cols(
+fn force_cols<const B: bool>(
     nn: [&[f64]; 3],
     fnorm: &[f64],
     ft: [&[f64]; 3],
@@ -1939,10 +1955,12 @@ fn force_cols(
         // Without a rolling torque the zero is still added: it turns a −0 into +0, as the
         // per-contact form did.
         let a = Vec3::new(lax[o], lay[o], laz[o]).cross(f) + Vec3::ZERO;
-        let b = Vec3::new(lbx[o], lby[o], lbz[o]).cross(-f) - Vec3::ZERO;
         (fx[o], fy[o], fz[o]) = (f.x, f.y, f.z);
         (ax[o], ay[o], az[o]) = (a.x, a.y, a.z);
-        (bx[o], by[o], bz[o]) = (b.x, b.y, b.z);
+        if B {
+            let b = Vec3::new(lbx[o], lby[o], lbz[o]).cross(-f) - Vec3::ZERO;
+            (bx[o], by[o], bz[o]) = (b.x, b.y, b.z);
+        }
     }
     if roll {
         let (rx, ry, rz) = (&r[0][..n], &r[1][..n], &r[2][..n]);
@@ -2189,6 +2207,7 @@ mod tests {
                     f: [fx, fy, fz],
                     ta: [ax, ay, az],
                     tb: [bx, by, bz],
+                    with_b: true,
                 };
                 if vector {
                     force_arith(c)
@@ -2222,6 +2241,94 @@ mod tests {
                 assert_eq!(tb.z.to_bits(), a[21][o].to_bits());
             }
         }
+    }
+
+    /// `chunk`'s `same_arms`: for plain spheres of one radius the torque on j, b × (−f) − 0
+    /// with b = 0 + n·a, differs from the torque on i, (0 − n·a) × f + 0, at most in the sign
+    /// of a zero, so sums of either, from +0, have the same bits. Axis-aligned normals and
+    /// forces with zero components make such zeros.
+    #[test]
+    fn same_arms_give_the_torque_sums_of_their_own() {
+        let mut rng = Rng::new(5);
+        let n = 64;
+        let axis = |rng: &mut Rng, k: usize| -> Vec3 {
+            if k % 3 == 0 {
+                let v = Vec3::new(
+                    rng.uniform(-1.0, 1.0),
+                    rng.uniform(-1.0, 1.0),
+                    rng.uniform(-1.0, 1.0),
+                );
+                v / v.norm()
+            } else {
+                // ±x, ±y or ±z.
+                let mut v = [0.0; 3];
+                v[k % 3] = if k % 2 == 0 { 1.0 } else { -1.0 };
+                Vec3::new(v[0], v[1], v[2])
+            }
+        };
+        let normals: Vec<Vec3> = (0..n).map(|k| axis(&mut rng, k / 2)).collect();
+        let arm = 1e-3 - 0.5 * 2e-6;
+        let col = |f: &dyn Fn(usize) -> f64| -> Vec<f64> { (0..n).map(f).collect() };
+        let nn = [
+            col(&|o| normals[o].x),
+            col(&|o| normals[o].y),
+            col(&|o| normals[o].z),
+        ];
+        let la: Vec<Vec<f64>> = (0..3)
+            .map(|k| col(&|o| (Vec3::ZERO - normals[o] * arm).get(k)))
+            .collect();
+        let lb: Vec<Vec<f64>> = (0..3)
+            .map(|k| col(&|o| (Vec3::ZERO + normals[o] * arm).get(k)))
+            .collect();
+        let fnorm = col(&|o| if o % 5 == 0 { 0.0 } else { 0.1 + o as f64 });
+        let ft: Vec<Vec<f64>> = (0..3)
+            .map(|k| {
+                col(&|o| {
+                    if (o + k) % 4 == 0 {
+                        0.0
+                    } else {
+                        1e-3 * (o as f64 - 30.0)
+                    }
+                })
+            })
+            .collect();
+        let mut out = vec![vec![0.0; n]; 9];
+        let [fx, fy, fz, ax, ay, az, bx, by, bz] = &mut out[..] else {
+            unreachable!()
+        };
+        force_arith(ForceCols {
+            n: [&nn[0], &nn[1], &nn[2]],
+            fnorm: &fnorm,
+            ft: [&ft[0], &ft[1], &ft[2]],
+            roll: None,
+            la: [&la[0], &la[1], &la[2]],
+            lb: [&lb[0], &lb[1], &lb[2]],
+            f: [fx, fy, fz],
+            ta: [ax, ay, az],
+            tb: [bx, by, bz],
+            with_b: true,
+        });
+        let (mut zeros, mut signs) = (0, 0);
+        for k in 0..3 {
+            for o in 0..n {
+                let (a, b) = (out[3 + k][o], out[6 + k][o]);
+                assert_eq!(a, b, "component {k} of contact {o}");
+                zeros += (a == 0.0) as usize;
+                signs += (a.to_bits() != b.to_bits()) as usize;
+            }
+            // Sums from +0 over every prefix, as a particle's torque is gathered.
+            let (mut sa, mut sb) = (0.0f64, 0.0f64);
+            for o in 0..n {
+                sa += out[3 + k][o];
+                sb += out[6 + k][o];
+                assert_eq!(sa.to_bits(), sb.to_bits(), "sum {k} after {o}");
+            }
+        }
+        // Zeros of opposite signs do occur (the case the sums must not tell apart).
+        assert!(
+            zeros > 20 && signs > 0,
+            "{zeros} zero components, {signs} of other signs"
+        );
     }
 
     /// The vector path (AVX where the CPU has it) gives the bits of the portable loop and of

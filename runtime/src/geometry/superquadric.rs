@@ -116,6 +116,18 @@ impl Superquadric {
 
     /// The inside–outside function f (negative inside, zero on the surface).
     pub fn inside_outside(&self, p: Vec3) -> f64 {
+        if self.is_ellipsoid() {
+            // The exponents are 2 and 1: squares by multiplication. *Why:* `powf` cost a
+            // quarter of a second at the end of a 5 000-ellipsoid run (the sampled packing
+            // fraction of the bodies cut by the walls), and x·x is the correctly rounded
+            // square, which `powf(x, 2)` is not always.
+            let (x, y, z) = (
+                p.x / self.semi_axes.x,
+                p.y / self.semi_axes.y,
+                p.z / self.semi_axes.z,
+            );
+            return x * x + y * y + z * z - 1.0;
+        }
         let s = apow(p.x / self.semi_axes.x, self.n2) + apow(p.y / self.semi_axes.y, self.n2);
         s.powf(self.n1 / self.n2) + apow(p.z / self.semi_axes.z, self.n1) - 1.0
     }
