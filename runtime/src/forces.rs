@@ -2252,7 +2252,7 @@ mod tests {
         let mut rng = Rng::new(5);
         let n = 64;
         let axis = |rng: &mut Rng, k: usize| -> Vec3 {
-            if k % 3 == 0 {
+            if k.is_multiple_of(3) {
                 let v = Vec3::new(
                     rng.uniform(-1.0, 1.0),
                     rng.uniform(-1.0, 1.0),
@@ -2262,7 +2262,7 @@ mod tests {
             } else {
                 // ±x, ±y or ±z.
                 let mut v = [0.0; 3];
-                v[k % 3] = if k % 2 == 0 { 1.0 } else { -1.0 };
+                v[k % 3] = if k.is_multiple_of(2) { 1.0 } else { -1.0 };
                 Vec3::new(v[0], v[1], v[2])
             }
         };
@@ -2310,17 +2310,17 @@ mod tests {
         });
         let (mut zeros, mut signs) = (0, 0);
         for k in 0..3 {
-            for o in 0..n {
-                let (a, b) = (out[3 + k][o], out[6 + k][o]);
+            let pairs = || out[3 + k].iter().zip(&out[6 + k]).enumerate();
+            for (o, (&a, &b)) in pairs() {
                 assert_eq!(a, b, "component {k} of contact {o}");
                 zeros += (a == 0.0) as usize;
                 signs += (a.to_bits() != b.to_bits()) as usize;
             }
             // Sums from +0 over every prefix, as a particle's torque is gathered.
             let (mut sa, mut sb) = (0.0f64, 0.0f64);
-            for o in 0..n {
-                sa += out[3 + k][o];
-                sb += out[6 + k][o];
+            for (o, (&a, &b)) in pairs() {
+                sa += a;
+                sb += b;
                 assert_eq!(sa.to_bits(), sb.to_bits(), "sum {k} after {o}");
             }
         }
