@@ -91,12 +91,12 @@ struct WallContact {
     props: PairProps,
 }
 
-/// What one contact adds to the particles: force on i (−f on j), torques on i and j.
+/// What one contact adds to the particles: force on i (−f on j) and torque on i (the torque
+/// on j is in `Forces::rec_tb`, or is this one: see [`same_arms`]).
 #[derive(Debug, Clone, Copy, Default)]
 struct ForceRec {
     f: Vec3,
     ta: Vec3,
-    tb: Vec3,
 }
 
 /// Candidate spheres of a fixed plane wall, valid while the wall has this geometry.
@@ -372,6 +372,9 @@ pub struct Forces {
     /// from the values: the parallel scatter scans these, and reads a record's values only
     /// where it acts on its own particles.
     rec_ij: Vec<[u32; 2]>,
+    /// Each record's torque on j; empty where every record's is its torque on i
+    /// ([`same_arms`]).
+    rec_tb: Vec<Vec3>,
     /// The sets being built (swapped with the committed ones).
     next: Vec<ContactSet>,
 }
@@ -406,6 +409,10 @@ impl Forces {
         let total = npairs + self.walls.len();
         self.rec.resize(total, ForceRec::default());
         self.rec_ij.resize(total, [0; 2]);
+        // With one interaction whose pairs' torques on j are those on i, no record keeps one.
+        let tb_is_ta = nk == 1 && same_arms(world, 0, false);
+        self.rec_tb
+            .resize(if tb_is_ta { 0 } else { total }, Vec3::ZERO);
         if self.next.len() != nk {
             self.next = (0..nk).map(|_| ContactSet::default()).collect();
         }
@@ -468,10 +475,15 @@ impl Forces {
             items,
             rec,
             rec_ij,
+            rec_tb,
             next,
             ..
         } = self;
-        let recp = (Shared(rec.as_mut_ptr()), Shared(rec_ij.as_mut_ptr()));
+        let recp = (
+            Shared(rec.as_mut_ptr()),
+            Shared(rec_ij.as_mut_ptr()),
+            Shared(rec_tb.as_mut_ptr()),
+        );
         let outs: Vec<(Shared<u64>, Shared<f64>, usize)> = next
             .iter_mut()
             .map(|s| {
@@ -572,7 +584,8 @@ impl Forces {
         } else {
             0
         };
-        scatter_parts(&rec[from..], &rec_ij[from..], &mut sums, threads);
+        let tb = (!tb_is_ta).then(|| &rec_tb[from..]);
+        scatter_parts(&rec[from..], &rec_ij[from..], tb, &mut sums, threads);
         if commit {
             for (set, next) in sets.iter_mut().zip(next.iter_mut()) {
                 std::mem::swap(set, next);
@@ -1166,7 +1179,7 @@ unsafe fn chunk(
     prev: &ContactSet,
     keys: Shared<u64>,
     state: Shared<f64>,
-    rec: (Shared<ForceRec>, Shared<[u32; 2]>),
+    rec: (Shared<ForceRec>, Shared<[u32; 2]>, Shared<Vec3>),
     s: &mut Scratch,
     sums: Option<&mut Sums>,
 ) -> (f64, Option<(usize, usize)>) {
@@ -1574,12 +1587,8 @@ unsafe fn chunk(
         (f, rolling)
     };
     let gi = |o: usize| items.map_or(base + o, |it| it[base + o] as usize);
-    // Plain spheres of one radius without a rolling torque: the levers of a pair are exact
-    // opposites (0 − n·a and 0 + n·a, with the same arm a), so τ_b = b × (−f) − 0 is
-    // τ_a = a × f + 0 but for the sign of a zero, which no sum tells apart (a sum from +0
-    // never holds −0). τ_a then serves for both, and τ_b is not formed. A wall's τ_b is
-    // never read. *Why:* three columns fewer to write and read in the densest scenes.
-    let same_arms = fast && world.single_radius.is_some() && roll.is_none();
+    // τ_a serves for both, and τ_b is not formed.
+    let same_arms = same_arms(world, k, items.is_some());
     let w = s.work.as_mut_ptr();
     // SAFETY: distinct work columns, `len` ≤ CHUNK values each; the mutable slices end with
     // the call, before the shared ones below are made.
@@ -1652,9 +1661,12 @@ unsafe fn chunk(
                 *r = ForceRec {
                     f: at3(&ff, o),
                     ta: at3(&ta, o),
-                    tb: at3(&tb, o),
                 };
                 *ij = [pi[o], pj[o]];
+                if !same_arms {
+                    // SAFETY: this chunk's own entry (the torques are kept, see `evaluate`).
+                    unsafe { *rec.2.ptr().add(gi(o)) = at3(&tb, o) };
+                }
             }
         }
     }
@@ -2066,10 +2078,45 @@ fn pair_arith_body(c: PairCols) -> f64 {
     m[0].max(m[1]).max(m[2].max(m[3]))
 }
 
-/// Adds the records to the sums, in order.
+/// Whether the pair contacts of interaction `k` (with `several` interactions in the scene)
+/// exert on j the torque they exert on i: plain spheres of one radius, one material pair,
+/// a law without rolling torque. The levers of such a pair are exact opposites (0 − n·a and
+/// 0 + n·a, with the same arm a), so τ_b = b × (−f) − 0 is τ_a = a × f + 0 but for the sign
+/// of a zero, which no sum tells apart (a sum from +0 never holds −0; test
+/// `same_arms_give_the_torque_sums_of_their_own`). A wall's τ_b is never read. *Why:* three
+/// columns fewer to form and read per contact, and records of 48 bytes, not 72, in the
+/// densest scenes.
+fn same_arms(world: &World, k: usize, several: bool) -> bool {
+    let one_pair = match world.table.first() {
+        Some(&Some(p0)) => world.table.iter().all(|t| *t == Some(p0)),
+        _ => false,
+    };
+    !several
+        && world.plain
+        && one_pair
+        && world.single_radius.is_some()
+        && !world.laws[k].has_rolling_torque
+}
+
+/// Adds the records to the sums, in order; `tb` holds their torques on j, or is `None` where
+/// those are their torques on i ([`same_arms`]).
 #[inline(always)]
-fn scatter(recs: &[ForceRec], ij: &[[u32; 2]], sums: &mut Sums) {
-    for (r, &[i, j]) in recs.iter().zip(ij) {
+fn scatter(recs: &[ForceRec], ij: &[[u32; 2]], tb: Option<&[Vec3]>, sums: &mut Sums) {
+    match tb {
+        Some(tb) => scatter_with(recs, ij, |k, _| tb[k], sums),
+        None => scatter_with(recs, ij, |_, r| r.ta, sums),
+    }
+}
+
+/// [`scatter`] with record k's torque on j `tb(k, record)`.
+#[inline(always)]
+fn scatter_with(
+    recs: &[ForceRec],
+    ij: &[[u32; 2]],
+    tb: impl Fn(usize, &ForceRec) -> Vec3,
+    sums: &mut Sums,
+) {
+    for (k, (r, &[i, j])) in recs.iter().zip(ij).enumerate() {
         let i = i as usize;
         sums.force[i] += r.f;
         sums.torque[i] += r.ta;
@@ -2078,7 +2125,7 @@ fn scatter(recs: &[ForceRec], ij: &[[u32; 2]], sums: &mut Sums) {
         } else {
             let j = j as usize;
             sums.force[j] -= r.f;
-            sums.torque[j] += r.tb;
+            sums.torque[j] += tb(k, r);
         }
     }
 }
@@ -2088,11 +2135,17 @@ fn scatter(recs: &[ForceRec], ij: &[[u32; 2]], sums: &mut Sums) {
 /// order, adding those that act on its own; every particle thus receives its terms in
 /// record order, as from [`scatter`]. The ranges split the records' particles i evenly.
 /// `ij` holds each record's (i, j): a thread reads the values of the records it adds only.
-fn scatter_parts(recs: &[ForceRec], ij: &[[u32; 2]], sums: &mut Sums, threads: usize) {
+fn scatter_parts(
+    recs: &[ForceRec],
+    ij: &[[u32; 2]],
+    tb: Option<&[Vec3]>,
+    sums: &mut Sums,
+    threads: usize,
+) {
     let n = sums.force.len();
     let parts = threads.min(recs.len() / PARTS_MIN_RECORDS).max(1);
     if parts == 1 {
-        scatter(recs, ij, sums);
+        scatter(recs, ij, tb, sums);
         return;
     }
     let mut bounds: Vec<usize> = (0..=parts)
@@ -2121,7 +2174,7 @@ fn scatter_parts(recs: &[ForceRec], ij: &[[u32; 2]], sums: &mut Sums, threads: u
             let hi = lo + force.len();
             let mine = |p: usize| (lo..hi).contains(&p);
             let walls = wall.is_some();
-            for (r, &[i, j]) in recs.iter().zip(ij) {
+            for (k, (r, &[i, j])) in recs.iter().zip(ij).enumerate() {
                 let (i, wall_j) = (i as usize, j & WALL_J != 0);
                 let (add_i, add_j) = (mine(i), !wall_j && mine(j as usize));
                 if !(add_i | add_j | (wall_j & walls)) {
@@ -2138,7 +2191,7 @@ fn scatter_parts(recs: &[ForceRec], ij: &[[u32; 2]], sums: &mut Sums, threads: u
                 } else if add_j {
                     let j = j as usize;
                     force[j - lo] -= r.f;
-                    torque[j - lo] += r.tb;
+                    torque[j - lo] += tb.map_or(r.ta, |t| t[k]);
                 }
             }
         });
@@ -2460,21 +2513,21 @@ mod tests {
                     let r = ForceRec {
                         f: v(1.0),
                         ta: v(1e-3),
-                        tb: v(1e-3),
                     };
                     (r, [i, i + 1 + (k % 37) as u32])
                 })
                 .unzip();
+            let mut tbs: Vec<Vec3> = (0..count).map(|_| v(1e-3)).collect();
             for k in 0..count / 10 {
                 recs.push(ForceRec {
                     f: v(1.0),
                     ta: v(1e-3),
-                    tb: Vec3::ZERO,
                 });
+                tbs.push(Vec3::ZERO);
                 ij.push([((k * 7919) % n) as u32, WALL_J | (k % 3) as u32]);
             }
             let start = |k: usize| Vec3::new(k as f64 * 1e-3, -1.0, 0.5);
-            let run = |threads: usize| {
+            let run = |threads: usize, tb: Option<&[Vec3]>| {
                 let mut force: Vec<Vec3> = (0..n).map(start).collect();
                 let mut torque: Vec<Vec3> = (0..n).map(|k| start(k) * 1e-3).collect();
                 let mut wall_force = vec![Vec3::new(0.25, 0.0, -1.0); 3];
@@ -2485,13 +2538,13 @@ mod tests {
                     cleared: false,
                 };
                 if threads == 0 {
-                    scatter(&recs, &ij, &mut sums);
+                    scatter(&recs, &ij, tb, &mut sums);
                 } else {
                     let pool = rayon::ThreadPoolBuilder::new()
                         .num_threads(threads)
                         .build()
                         .expect("a thread pool");
-                    pool.install(|| scatter_parts(&recs, &ij, &mut sums, threads));
+                    pool.install(|| scatter_parts(&recs, &ij, tb, &mut sums, threads));
                 }
                 let bits = |v: &[Vec3]| -> Vec<u64> {
                     v.iter()
@@ -2500,10 +2553,18 @@ mod tests {
                 };
                 (bits(&force), bits(&torque), bits(&wall_force))
             };
-            let want = run(0);
-            for threads in [1, 2, 3, 4] {
-                assert!(run(threads) == want, "{count} records, {threads} threads");
+            // With the torques on j kept, and with those taken as the torques on i.
+            for tb in [Some(&tbs[..]), None] {
+                let want = run(0, tb);
+                for threads in [1, 2, 3, 4] {
+                    let got = run(threads, tb);
+                    assert!(got == want, "{count} records, {threads} threads");
+                }
             }
+            assert!(
+                run(0, Some(&tbs)) != run(0, None),
+                "the torques on j were not read"
+            );
         }
     }
 }
