@@ -1201,10 +1201,7 @@ unsafe fn chunk(
     };
     // One material pair data for every sphere pair (a single material, the usual case): no
     // table look-up per contact.
-    let uniform = match world.table.first() {
-        Some(&Some(p0)) if world.table.iter().all(|t| *t == Some(p0)) => Some(p0),
-        _ => None,
-    };
+    let uniform = uniform_props(world);
     let mut max_ratio: f64 = 0.0;
     let inp = s.inputs.as_mut_ptr();
     let gi = |o: usize| items.map_or(base + o, |it| it[base + o] as usize);
@@ -2087,15 +2084,19 @@ fn pair_arith_body(c: PairCols) -> f64 {
 /// columns fewer to form and read per contact, and records of 48 bytes, not 72, in the
 /// densest scenes.
 fn same_arms(world: &World, k: usize, several: bool) -> bool {
-    let one_pair = match world.table.first() {
-        Some(&Some(p0)) => world.table.iter().all(|t| *t == Some(p0)),
-        _ => false,
-    };
     !several
         && world.plain
-        && one_pair
+        && uniform_props(world).is_some()
         && world.single_radius.is_some()
         && !world.laws[k].has_rolling_torque
+}
+
+/// The material pair data of every pair of materials, where all are the same.
+fn uniform_props(world: &World) -> Option<PairProps> {
+    match world.table.first() {
+        Some(&Some(p0)) if world.table.iter().all(|t| *t == Some(p0)) => Some(p0),
+        _ => None,
+    }
 }
 
 /// Adds the records to the sums, in order; `tb` holds their torques on j, or is `None` where
