@@ -14,13 +14,16 @@
 //!   two sets are swapped, never copied.
 //! - *Forces summed in contact order for any thread count.* On one thread each chunk adds its
 //!   forces to the particles straight from its scratch columns as it finishes (no records).
-//!   On several, one worker takes the chunks from the front and adds them the same way (it
-//!   alone holds the sums); the others take chunks from the back, each on its own stretch of
-//!   the bed (so the cores do not share cache lines of the sums), and leave records. Once the
-//!   two meet, every thread goes through those records in order and adds the ones acting on
-//!   its own range of particles (`scatter_parts`). Each particle thus receives its terms in
-//!   contact order: the same additions in the same order as a sequential loop, so the same
-//!   bits on any number of threads.
+//!   On several, one worker takes the chunks from the front and adds them the same way. In a
+//!   scene of plain spheres a second one starts where the first stopped last step and adds
+//!   straight to the particles that no contact before that point touches (known from the
+//!   sorted neighbour list, [`NeighborList::first_partner`]); its terms of the other
+//!   particles, and the forces on walls, become records. Every other chunk (taken from the
+//!   back of either stretch, or all of them in other scenes) leaves records too. Once the
+//!   chunks are done, every thread goes through the records in order and adds the ones
+//!   acting on its own range of particles (`scatter_parts`). Each particle thus receives its
+//!   terms in contact order: the same additions in the same order as a sequential loop, so
+//!   the same bits on any number of threads, wherever the workers meet.
 //! - *Wall candidates.* At each neighbour-list build, the spheres within reach of every fixed
 //!   plane (radius plus skin) are listed; until the next build only they are tested, in
 //!   parallel blocks joined in candidate order (so the same list on any number of threads).
@@ -62,6 +65,13 @@ const NEW_CONTACT: u32 = u32::MAX;
 
 /// Marks a wall in a record's particle j (`Forces::rec_ij`).
 const WALL_J: u32 = 1 << 31;
+
+/// Marks a record's particle i whose term was added already (`Forces::rec_ij`, see
+/// [`Sink::Mid`]).
+const DONE_I: u32 = 1 << 31;
+
+/// A record's particle j whose term was added already (`Forces::rec_ij`, see [`Sink::Mid`]).
+const NO_J: u32 = u32::MAX;
 
 /// Records per thread below which [`scatter_parts`] sums on one thread.
 const PARTS_MIN_RECORDS: usize = 4096;
@@ -375,6 +385,11 @@ pub struct Forces {
     /// Each record's torque on j; empty where every record's is its torque on i
     /// ([`same_arms`]).
     rec_tb: Vec<Vec3>,
+    /// Per chunk, the number of records it left (from the chunk's first contact on).
+    rec_len: Vec<u32>,
+    /// The share of the chunks the front worker took last evaluation: where the second
+    /// worker starts this one (see [`Sink::Mid`]).
+    split: Option<f64>,
     /// The sets being built (swapped with the committed ones).
     next: Vec<ContactSet>,
 }
@@ -465,8 +480,35 @@ impl Forces {
         let threads = rayon::current_num_threads().min(jobs.len()).max(1);
         let max_ratio = AtomicU64::new(0f64.to_bits());
         let first_bad = AtomicUsize::new(usize::MAX);
-        // The jobs not yet taken, [front, back), packed as front | back << 32.
-        let span = AtomicU64::new((jobs.len() as u64) << 32);
+        let nj = jobs.len();
+        // Plain spheres in one interaction on several threads: the second worker starts at
+        // chunk `sc`, where the front worker is expected to end, and adds to the sums of the
+        // particles the front cannot reach (see `Sink::Mid`). Elsewhere `sc` is the end.
+        let first_partner = &world.nlist.first_partner;
+        let mid = ordered
+            && threads > 1
+            && nj > 1
+            && world.plain
+            && world.exact.is_none()
+            && first_partner.len() == world.spheres.len();
+        let sc = if mid {
+            let share = self.split.unwrap_or(0.5);
+            ((share * nj as f64).round() as usize).clamp(1, nj - 1)
+        } else {
+            nj
+        };
+        // The pairs before chunk `sc` have an i of at most `i_s` (the pairs are sorted).
+        let i_s = match self.touch.get(sc * CHUNK) {
+            Some(&g) if mid => world.nlist.pairs[g as usize].0,
+            _ => u32::MAX,
+        };
+        self.rec_len.resize(nj, 0);
+        // The jobs not yet taken of [0, sc) and of [sc, nj): [front, back), packed as
+        // front | back << 32.
+        let spans = [
+            AtomicU64::new((sc as u64) << 32),
+            AtomicU64::new((nj as u64) << 32 | sc as u64),
+        ];
         let xpairs = XPairs::of(&self.xgeom, &self.xstart);
         let Forces {
             touch,
@@ -476,6 +518,8 @@ impl Forces {
             rec,
             rec_ij,
             rec_tb,
+            rec_len,
+            split: split_share,
             next,
             ..
         } = self;
@@ -484,6 +528,7 @@ impl Forces {
             Shared(rec_ij.as_mut_ptr()),
             Shared(rec_tb.as_mut_ptr()),
         );
+        let rec_lens = Shared(rec_len.as_mut_ptr());
         let outs: Vec<(Shared<u64>, Shared<f64>, usize)> = next
             .iter_mut()
             .map(|s| {
@@ -500,8 +545,8 @@ impl Forces {
             items: if nk > 1 { items } else { &[] },
         };
         let prev: &[ContactSet] = sets;
-        // Takes the next job from the front or from the back.
-        let take = |front: bool| {
+        // Takes the next job of a span from its front or from its back.
+        let take = |span: &AtomicU64, front: bool| {
             let mut cur = span.load(Ordering::Relaxed);
             loop {
                 let (f, b) = (cur & 0xffff_ffff, cur >> 32);
@@ -522,34 +567,60 @@ impl Forces {
         // The first non-finite contact (global index) and its particle i: a contact added
         // straight to the sums leaves no record to look the particle up in.
         let bad_particle: Mutex<Option<(usize, usize)>> = Mutex::new(None);
-        // The front worker adds its chunks to the sums (it alone holds them, and takes the
-        // chunks in order); the others leave records. Returns the number of jobs taken.
-        let worker = |front: bool, mut sums: Option<&mut Sums>| {
-            let mut taken = 0;
-            while let Some(job) = take(front) {
+        let mut sums = sums;
+        let sinks = SumPtrs {
+            force: Shared(sums.force.as_mut_ptr()),
+            torque: Shared(sums.torque.as_mut_ptr()),
+            wall: Shared(sums.wall_force.as_mut_ptr()),
+        };
+        let split = MidSplit { i_s, first_partner };
+        // The front worker (`role` 0) takes [0, sc) from the front and adds those chunks to
+        // the sums (in contact order); the second (1) takes [sc, nj) from the front, adding
+        // what the front worker cannot reach; every other chunk, taken from the back of
+        // either span, leaves records. Returns the chunks taken from [0, sc) and in all.
+        let worker = |role: usize| {
+            let (mut first, mut taken) = (0, 0);
+            loop {
+                let (job, sink) = match role {
+                    0 => match take(&spans[0], true) {
+                        Some(job) if ordered => {
+                            first += 1;
+                            (job, Sink::Direct(sinks))
+                        }
+                        Some(job) => (job, Sink::Records),
+                        None => match take(&spans[1], false) {
+                            Some(job) => (job, Sink::Records),
+                            None => break,
+                        },
+                    },
+                    1 => match take(&spans[1], true) {
+                        Some(job) => (job, Sink::Mid(sinks, split)),
+                        None => match take(&spans[0], false) {
+                            Some(job) => (job, Sink::Records),
+                            None => break,
+                        },
+                    },
+                    _ => match take(&spans[1], false).or_else(|| take(&spans[0], false)) {
+                        Some(job) => (job, Sink::Records),
+                        None => break,
+                    },
+                };
                 taken += 1;
                 let (k, c) = jobs[job];
                 let (keys, state, n) = outs[k];
-                let (ratio, bad) = SCRATCH.with(|s| {
+                let (ratio, bad, nrec) = SCRATCH.with(|s| {
                     let mut s = s.borrow_mut();
                     // SAFETY: chunk c of set k is written by this job only; the records are
-                    // per contact, disjoint between jobs.
+                    // per contact, disjoint between jobs; the sums of a particle are added
+                    // to by one worker only (see `Sink`).
                     unsafe {
                         chunk(
-                            world,
-                            &found,
-                            k,
-                            c,
-                            n,
-                            &prev[k],
-                            keys,
-                            state,
-                            recp,
-                            &mut s,
-                            sums.as_deref_mut().filter(|_| ordered),
+                            world, &found, k, c, n, &prev[k], keys, state, recp, &mut s, sink,
                         )
                     }
                 });
+                // SAFETY: this job's own entry.
+                unsafe { *rec_lens.ptr().add(job) = nrec as u32 };
                 max_ratio.fetch_max(ratio.to_bits(), Ordering::Relaxed);
                 if let Some((g, i)) = bad {
                     first_bad.fetch_min(g, Ordering::Relaxed);
@@ -559,33 +630,41 @@ impl Forces {
                     }
                 }
             }
-            taken
+            (first, taken)
         };
-        let mut sums = sums;
-        let front_jobs = if threads == 1 {
-            worker(true, Some(&mut sums))
+        let (front_jobs, front_taken) = if threads == 1 {
+            worker(0)
         } else {
             rayon::scope(|s| {
-                for _ in 1..threads {
-                    s.spawn(|_| {
-                        worker(false, None);
+                for role in 1..threads {
+                    s.spawn(move |_| {
+                        worker(role);
                     });
                 }
-                worker(true, Some(&mut sums))
+                worker(0)
             })
         };
+        if mid {
+            // Where the front worker stopped this time (the contacts change little between
+            // steps): only the speed depends on it, never a sum.
+            *split_share = Some(front_taken as f64 / nj as f64);
+        }
         let bad_particle = bad_particle
             .into_inner()
             .unwrap_or_else(|e| e.into_inner())
             .map(|(_, i)| i);
-        // The chunks added by the front worker: the first `front_jobs`.
-        let from = if ordered {
-            jobs.get(front_jobs).map_or(total, |j| j.1 * CHUNK)
+        // The records in contact order: of each chunk after the first `front_jobs` (added
+        // by the front worker), its first `rec_len`; with several interactions, all of them.
+        let segs: Vec<(usize, usize)> = if ordered {
+            (front_jobs..nj)
+                .map(|job| (jobs[job].1 * CHUNK, rec_len[job] as usize))
+                .filter(|&(_, len)| len > 0)
+                .collect()
         } else {
-            0
+            vec![(0, total)]
         };
-        let tb = (!tb_is_ta).then(|| &rec_tb[from..]);
-        scatter_parts(&rec[from..], &rec_ij[from..], tb, &mut sums, threads);
+        let tb = (!tb_is_ta).then_some(&rec_tb[..]);
+        scatter_parts(rec, rec_ij, tb, &segs, &mut sums, threads);
         if commit {
             for (set, next) in sets.iter_mut().zip(next.iter_mut()) {
                 std::mem::swap(set, next);
@@ -1159,16 +1238,59 @@ impl Forces {
     }
 }
 
+/// The sums of an evaluation, for workers that add to them at the same time (each to its own
+/// particles, see [`Sink`]).
+#[derive(Clone, Copy)]
+struct SumPtrs {
+    force: Shared<Vec3>,
+    torque: Shared<Vec3>,
+    wall: Shared<Vec3>,
+}
+
+/// Where the second worker of [`Sink::Mid`] starts: the pairs before it have an i of at
+/// most `i_s`; `first_partner` is the neighbour list's.
+#[derive(Clone, Copy)]
+struct MidSplit<'a> {
+    i_s: u32,
+    first_partner: &'a [u32],
+}
+
+impl MidSplit<'_> {
+    /// Whether particle `p` may have a term in a contact before the split: it is i of such
+    /// a pair (p ≤ i_s), or j of one (a pair (i, p) with i ≤ i_s). Conservative, from the
+    /// candidate pairs.
+    #[inline(always)]
+    fn reaches_front(&self, p: u32) -> bool {
+        p <= self.i_s || self.first_partner[p as usize] <= self.i_s
+    }
+}
+
+/// Where a chunk's forces go.
+///
+/// Every particle must receive its terms in contact order (the bits of a sequential loop on
+/// any number of threads). The front worker takes the chunks from the first on and adds
+/// them straight to the sums (`Direct`). The second takes them on from a split point, where
+/// the front worker is expected to stop, and adds straight to the particles that no contact
+/// before the split touches (`Mid`): no other worker adds to those before the records of the
+/// chunks after its own, and it takes its chunks in order. A term of any other particle, and
+/// the force on a wall, becomes a record, as do all the contacts of a chunk taken from the
+/// back of either stretch (`Records`); the records are added afterwards, in contact order.
+#[derive(Clone, Copy)]
+enum Sink<'a> {
+    Direct(SumPtrs),
+    Mid(SumPtrs, MidSplit<'a>),
+    Records,
+}
+
 /// Chunk `c` of interaction `k` (of `n` contacts): geometry into the input columns, state
-/// carried from `prev`, one kernel call, then the forces: added to `sums` when given (the
-/// chunks before this one are added already), else written as records. Returns the chunk's
-/// largest overlap ratio and its first non-finite contact (global index and particle i), if
-/// any.
+/// carried from `prev`, one kernel call, then the forces, to `sink`. Returns the chunk's
+/// largest overlap ratio, its first non-finite contact (global index and particle i), if
+/// any, and the number of records it left from its first contact's place on.
 ///
 /// # Safety
 /// `keys` and `state` point to the new set's `n` keys and `n × state_columns` values,
 /// `rec` to one record per contact (and to its particles on their own); no other thread
-/// touches this chunk's entries.
+/// touches this chunk's entries, nor the sums of the particles the sink adds to.
 #[allow(clippy::too_many_arguments)]
 unsafe fn chunk(
     world: &World,
@@ -1181,8 +1303,8 @@ unsafe fn chunk(
     state: Shared<f64>,
     rec: (Shared<ForceRec>, Shared<[u32; 2]>, Shared<Vec3>),
     s: &mut Scratch,
-    sums: Option<&mut Sums>,
-) -> (f64, Option<(usize, usize)>) {
+    sink: Sink,
+) -> (f64, Option<(usize, usize)>, usize) {
     let law = &world.laws[k];
     let ns = law.state_columns();
     let base = c * CHUNK;
@@ -1620,10 +1742,14 @@ unsafe fn chunk(
         && roll.is_none_or(|(x, y, z)| [x, y, z].iter().all(|c| c.iter().all(|v| v.is_finite())));
     let (pi, pj) = (&s.pi[..len], &s.pj[..len]);
     let at3 = |c: &[&[f64]; 3], o: usize| Vec3::new(c[0][o], c[1][o], c[2][o]);
-    match sums {
+    let mut nrec = 0;
+    match sink {
         // Straight into the sums, in contact order (the order of the records): the front
         // worker's chunks, see `Forces::evaluate`.
-        Some(sums) => {
+        // SAFETY (the sums): particles and walls of this step's contacts, which no other
+        // worker adds to now (see `Sink`).
+        Sink::Direct(sp) => {
+            let (force, torque, wall) = (sp.force.ptr(), sp.torque.ptr(), sp.wall.ptr());
             // The contacts of one particle i follow each other (pairs are sorted by i, and
             // no j equals its contact's i): its force and torque are summed in registers
             // over the run and stored once, the same additions in the same order.
@@ -1631,26 +1757,74 @@ unsafe fn chunk(
             while o < len {
                 let i = pi[o];
                 let iu = i as usize;
-                let (mut fi, mut ti) = (sums.force[iu], sums.torque[iu]);
+                let (mut fi, mut ti) = (*force.add(iu), *torque.add(iu));
                 while o < len && pi[o] == i {
                     let f = at3(&ff, o);
                     fi += f;
                     ti += at3(&ta, o);
                     let j = pj[o];
                     if j & WALL_J != 0 {
-                        sums.wall_force[(j & !WALL_J) as usize] -= f;
+                        *wall.add((j & !WALL_J) as usize) -= f;
                     } else {
                         let j = j as usize;
-                        sums.force[j] -= f;
-                        sums.torque[j] += at3(&tb, o);
+                        *force.add(j) -= f;
+                        *torque.add(j) += at3(&tb, o);
                     }
                     o += 1;
                 }
-                sums.force[iu] = fi;
-                sums.torque[iu] = ti;
+                *force.add(iu) = fi;
+                *torque.add(iu) = ti;
             }
         }
-        None => {
+        // The particles out of the front worker's reach straight into the sums, as above;
+        // the terms of the others and the forces on walls as records, packed from the
+        // chunk's first place on, in contact order (the chunk's contacts are `base..`).
+        Sink::Mid(sp, split) => {
+            let (force, torque) = (sp.force.ptr(), sp.torque.ptr());
+            let mut o = 0;
+            while o < len {
+                let i = pi[o];
+                let iu = i as usize;
+                let own_i = !split.reaches_front(i);
+                let (mut fi, mut ti) = if own_i {
+                    (*force.add(iu), *torque.add(iu))
+                } else {
+                    (Vec3::ZERO, Vec3::ZERO)
+                };
+                while o < len && pi[o] == i {
+                    let (f, t) = (at3(&ff, o), at3(&ta, o));
+                    let j = pj[o];
+                    let own_j = j & WALL_J == 0 && !split.reaches_front(j);
+                    if own_i {
+                        fi += f;
+                        ti += t;
+                    }
+                    if own_j {
+                        *force.add(j as usize) -= f;
+                        *torque.add(j as usize) += at3(&tb, o);
+                    }
+                    if !(own_i && own_j) {
+                        let at = base + nrec;
+                        *rec.0.ptr().add(at) = ForceRec { f, ta: t };
+                        *rec.1.ptr().add(at) = [
+                            if own_i { i | DONE_I } else { i },
+                            if own_j { NO_J } else { j },
+                        ];
+                        if !same_arms {
+                            *rec.2.ptr().add(at) = at3(&tb, o);
+                        }
+                        nrec += 1;
+                    }
+                    o += 1;
+                }
+                if own_i {
+                    *force.add(iu) = fi;
+                    *torque.add(iu) = ti;
+                }
+            }
+        }
+        Sink::Records => {
+            nrec = len;
             for o in 0..len {
                 // SAFETY: this chunk's own record.
                 let (r, ij) =
@@ -1677,7 +1851,7 @@ unsafe fn chunk(
             })
             .map(|o| (gi(o), pi[o] as usize))
     };
-    (max_ratio, first_bad)
+    (max_ratio, first_bad, nrec)
 }
 
 /// `keys.partition_point(|&x| x < key)` for sorted `keys`, searched outwards from `guess`
@@ -2099,17 +2273,28 @@ fn uniform_props(world: &World) -> Option<PairProps> {
     }
 }
 
-/// Adds the records to the sums, in order; `tb` holds their torques on j, or is `None` where
-/// those are their torques on i ([`same_arms`]).
+/// Adds the records of `segs` (stretches of the record arrays: start and length, in contact
+/// order) to the sums, in order; `tb` holds their torques on j, or is `None` where those are
+/// their torques on i ([`same_arms`]). A record's i with [`DONE_I`] or j of [`NO_J`] was
+/// added already.
 #[inline(always)]
-fn scatter(recs: &[ForceRec], ij: &[[u32; 2]], tb: Option<&[Vec3]>, sums: &mut Sums) {
-    match tb {
-        Some(tb) => scatter_with(recs, ij, |k, _| tb[k], sums),
-        None => scatter_with(recs, ij, |_, r| r.ta, sums),
+fn scatter(
+    recs: &[ForceRec],
+    ij: &[[u32; 2]],
+    tb: Option<&[Vec3]>,
+    segs: &[(usize, usize)],
+    sums: &mut Sums,
+) {
+    for &(a, len) in segs {
+        let (r, p) = (&recs[a..a + len], &ij[a..a + len]);
+        match tb {
+            Some(tb) => scatter_with(r, p, |k, _| tb[a + k], sums),
+            None => scatter_with(r, p, |_, r| r.ta, sums),
+        }
     }
 }
 
-/// [`scatter`] with record k's torque on j `tb(k, record)`.
+/// [`scatter`] of one stretch, with record k's torque on j `tb(k, record)`.
 #[inline(always)]
 fn scatter_with(
     recs: &[ForceRec],
@@ -2118,9 +2303,14 @@ fn scatter_with(
     sums: &mut Sums,
 ) {
     for (k, (r, &[i, j])) in recs.iter().zip(ij).enumerate() {
-        let i = i as usize;
-        sums.force[i] += r.f;
-        sums.torque[i] += r.ta;
+        if i & DONE_I == 0 {
+            let i = i as usize;
+            sums.force[i] += r.f;
+            sums.torque[i] += r.ta;
+        }
+        if j == NO_J {
+            continue;
+        }
         if j & WALL_J != 0 {
             sums.wall_force[(j & !WALL_J) as usize] -= r.f;
         } else {
@@ -2131,29 +2321,41 @@ fn scatter_with(
     }
 }
 
-/// [`scatter`] of `recs` on up to `threads` threads, with the same bits: each thread takes
-/// a range of particles (and the first also the walls) and goes through all the records in
-/// order, adding those that act on its own; every particle thus receives its terms in
-/// record order, as from [`scatter`]. The ranges split the records' particles i evenly.
-/// `ij` holds each record's (i, j): a thread reads the values of the records it adds only.
+/// [`scatter`] on up to `threads` threads, with the same bits: each thread takes a range of
+/// particles (and the first also the walls) and goes through all the records in order,
+/// adding those that act on its own; every particle thus receives its terms in record
+/// order, as from [`scatter`]. The ranges split the records' particles i evenly. `ij` holds
+/// each record's (i, j): a thread reads the values of the records it adds only.
 fn scatter_parts(
     recs: &[ForceRec],
     ij: &[[u32; 2]],
     tb: Option<&[Vec3]>,
+    segs: &[(usize, usize)],
     sums: &mut Sums,
     threads: usize,
 ) {
     let n = sums.force.len();
-    let parts = threads.min(recs.len() / PARTS_MIN_RECORDS).max(1);
+    let count: usize = segs.iter().map(|s| s.1).sum();
+    let parts = threads.min(count / PARTS_MIN_RECORDS).max(1);
     if parts == 1 {
-        scatter(recs, ij, tb, sums);
+        scatter(recs, ij, tb, segs, sums);
         return;
     }
+    // Particle i of the q-th record of the stretches.
+    let i_of = |mut q: usize| -> usize {
+        for &(a, len) in segs {
+            if q < len {
+                return (ij[a + q][0] & !DONE_I) as usize;
+            }
+            q -= len;
+        }
+        n
+    };
     let mut bounds: Vec<usize> = (0..=parts)
         .map(|t| match t {
             0 => 0,
             t if t == parts => n,
-            t => ij[t * recs.len() / parts][0] as usize,
+            t => i_of(t * count / parts),
         })
         .collect();
     for t in 1..bounds.len() {
@@ -2175,24 +2377,30 @@ fn scatter_parts(
             let hi = lo + force.len();
             let mine = |p: usize| (lo..hi).contains(&p);
             let walls = wall.is_some();
-            for (k, (r, &[i, j])) in recs.iter().zip(ij).enumerate() {
-                let (i, wall_j) = (i as usize, j & WALL_J != 0);
-                let (add_i, add_j) = (mine(i), !wall_j && mine(j as usize));
-                if !(add_i | add_j | (wall_j & walls)) {
-                    continue;
-                }
-                if add_i {
-                    force[i - lo] += r.f;
-                    torque[i - lo] += r.ta;
-                }
-                if wall_j {
-                    if let Some(w) = wall.as_deref_mut() {
-                        w[(j & !WALL_J) as usize] -= r.f;
+            for &(a, len) in segs {
+                for k in a..a + len {
+                    let [i, j] = ij[k];
+                    let (i, wall_j) = (i as usize, j != NO_J && j & WALL_J != 0);
+                    // A flagged i (`DONE_I`) is beyond every range.
+                    let add_i = mine(i);
+                    let add_j = j != NO_J && !wall_j && mine(j as usize);
+                    if !(add_i | add_j | (wall_j & walls)) {
+                        continue;
                     }
-                } else if add_j {
-                    let j = j as usize;
-                    force[j - lo] -= r.f;
-                    torque[j - lo] += tb.map_or(r.ta, |t| t[k]);
+                    let r = &recs[k];
+                    if add_i {
+                        force[i - lo] += r.f;
+                        torque[i - lo] += r.ta;
+                    }
+                    if wall_j {
+                        if let Some(w) = wall.as_deref_mut() {
+                            w[(j & !WALL_J) as usize] -= r.f;
+                        }
+                    } else if add_j {
+                        let j = j as usize;
+                        force[j - lo] -= r.f;
+                        torque[j - lo] += tb.map_or(r.ta, |t| t[k]);
+                    }
                 }
             }
         });
@@ -2499,9 +2707,10 @@ mod tests {
         }
     }
 
-    /// The parallel sum of records gives the bits of the serial one on any number of
-    /// threads, with records sorted by particle i (as the contacts are) and wall records
-    /// after them, and with fewer records than the threshold.
+    /// The parallel sum of records gives the bits of the serial one, and both those of the
+    /// loop written out, on any number of threads: with records sorted by particle i (as the
+    /// contacts are) and wall records after them, with fewer records than the threshold,
+    /// with terms marked as added already, and over stretches of the records with gaps.
     #[test]
     fn scatter_parts_matches_scatter() {
         let mut rng = Rng::new(5);
@@ -2515,7 +2724,14 @@ mod tests {
                         f: v(1.0),
                         ta: v(1e-3),
                     };
-                    (r, [i, i + 1 + (k % 37) as u32])
+                    // Some terms added already (as a second worker leaves them).
+                    let i = if k % 11 == 3 { i | DONE_I } else { i };
+                    let j = if k % 13 == 5 {
+                        NO_J
+                    } else {
+                        (i & !DONE_I) + 1 + (k % 37) as u32
+                    };
+                    (r, [i, j])
                 })
                 .unzip();
             let mut tbs: Vec<Vec3> = (0..count).map(|_| v(1e-3)).collect();
@@ -2528,7 +2744,19 @@ mod tests {
                 ij.push([((k * 7919) % n) as u32, WALL_J | (k % 3) as u32]);
             }
             let start = |k: usize| Vec3::new(k as f64 * 1e-3, -1.0, 0.5);
-            let run = |threads: usize, tb: Option<&[Vec3]>| {
+            // All the records, or stretches of them with gaps (the chunks a front worker
+            // added itself).
+            let total = recs.len();
+            let mut gaps = Vec::new();
+            let mut a = 0;
+            while a < total {
+                let len = (1 + (a * 7 + 3) % 300).min(total - a);
+                if a % 3 != 1 {
+                    gaps.push((a, len));
+                }
+                a += len + (a % 5);
+            }
+            let run = |threads: usize, tb: Option<&[Vec3]>, segs: &[(usize, usize)]| {
                 let mut force: Vec<Vec3> = (0..n).map(start).collect();
                 let mut torque: Vec<Vec3> = (0..n).map(|k| start(k) * 1e-3).collect();
                 let mut wall_force = vec![Vec3::new(0.25, 0.0, -1.0); 3];
@@ -2539,13 +2767,31 @@ mod tests {
                     cleared: false,
                 };
                 if threads == 0 {
-                    scatter(&recs, &ij, tb, &mut sums);
+                    // The sequential loop, written out.
+                    for &(a, len) in segs {
+                        for k in a..a + len {
+                            let (r, [i, j]) = (recs[k], ij[k]);
+                            if i & DONE_I == 0 {
+                                sums.force[i as usize] += r.f;
+                                sums.torque[i as usize] += r.ta;
+                            }
+                            if j == NO_J {
+                            } else if j & WALL_J != 0 {
+                                sums.wall_force[(j & !WALL_J) as usize] -= r.f;
+                            } else {
+                                sums.force[j as usize] -= r.f;
+                                sums.torque[j as usize] += tb.map_or(r.ta, |t| t[k]);
+                            }
+                        }
+                    }
+                } else if threads == 1 {
+                    scatter(&recs, &ij, tb, segs, &mut sums);
                 } else {
                     let pool = rayon::ThreadPoolBuilder::new()
                         .num_threads(threads)
                         .build()
                         .expect("a thread pool");
-                    pool.install(|| scatter_parts(&recs, &ij, tb, &mut sums, threads));
+                    pool.install(|| scatter_parts(&recs, &ij, tb, segs, &mut sums, threads));
                 }
                 let bits = |v: &[Vec3]| -> Vec<u64> {
                     v.iter()
@@ -2555,16 +2801,23 @@ mod tests {
                 (bits(&force), bits(&torque), bits(&wall_force))
             };
             // With the torques on j kept, and with those taken as the torques on i.
-            for tb in [Some(&tbs[..]), None] {
-                let want = run(0, tb);
-                for threads in [1, 2, 3, 4] {
-                    let got = run(threads, tb);
-                    assert!(got == want, "{count} records, {threads} threads");
+            let whole = [(0, total)];
+            for segs in [&whole[..], &gaps[..]] {
+                for tb in [Some(&tbs[..]), None] {
+                    let want = run(0, tb, segs);
+                    for threads in [1, 2, 3, 4] {
+                        let got = run(threads, tb, segs);
+                        assert!(got == want, "{count} records, {threads} threads");
+                    }
                 }
             }
             assert!(
-                run(0, Some(&tbs)) != run(0, None),
+                run(1, Some(&tbs), &whole) != run(1, None, &whole),
                 "the torques on j were not read"
+            );
+            assert!(
+                run(1, None, &whole) != run(1, None, &gaps),
+                "the stretches were not kept to"
             );
         }
     }

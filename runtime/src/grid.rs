@@ -80,6 +80,10 @@ pub struct NeighborList {
     ref_pos: Vec<Vec3>,
     /// Number of builds so far.
     pub builds: u64,
+    /// Per sphere s, the smallest i of a pair (i, s) in `pairs`, or `u32::MAX` if none: with
+    /// the pairs sorted, a pair of key below (i₀, ·) touches s only if s ≤ i₀ or this is
+    /// ≤ i₀ (what the force sums on two threads need, see `forces`).
+    pub first_partner: Vec<u32>,
 }
 
 /// Largest number of grid cells per sphere before the cells are made larger (bounds memory
@@ -94,6 +98,7 @@ impl NeighborList {
             pairs: Vec::new(),
             ref_pos: Vec::new(),
             builds: 0,
+            first_partner: Vec::new(),
         }
     }
 
@@ -102,6 +107,7 @@ impl NeighborList {
     pub fn invalidate(&mut self) {
         self.ref_pos.clear();
         self.pairs.clear();
+        self.first_partner.clear();
     }
 
     /// Whether the list must be rebuilt: the number of spheres changed, or one moved more than
@@ -136,6 +142,8 @@ impl NeighborList {
         self.ref_pos.clone_from(&spheres.pos);
         let n = spheres.len();
         self.pairs.clear();
+        self.first_partner.clear();
+        self.first_partner.resize(n, u32::MAX);
         if n < 2 {
             return;
         }
@@ -310,6 +318,13 @@ impl NeighborList {
         self.pairs.reserve(chunks.iter().map(Vec::len).sum());
         for c in chunks {
             self.pairs.extend_from_slice(&c);
+        }
+        // Sorted by i: the first pair that names s as j has the smallest i.
+        for &(i, j) in &self.pairs {
+            let f = &mut self.first_partner[j as usize];
+            if *f == u32::MAX {
+                *f = i;
+            }
         }
     }
 }

@@ -212,6 +212,10 @@ fn history_survives_rebuilds_and_is_dropped_on_separation() {
 }
 
 fn settle_scene(count: u64) -> Scene {
+    settle_scene_spaced(count, 2.02e-3)
+}
+
+fn settle_scene_spaced(count: u64, spacing: f64) -> Scene {
     // S1-like: 2 mm beads, E = 5 MPa, ν = 0.3, e = 0.5, μ = 0.5, a closed box; a dense lattice
     // (spacing 2.02 mm) so that contacts form in the first steps.
     let r = 1e-3;
@@ -231,7 +235,7 @@ fn settle_scene(count: u64) -> Scene {
             min: [0.0; 3],
             max: [0.02, 0.02, 0.1],
         },
-        2.02e-3,
+        spacing,
         1.0e-3,
         count,
     );
@@ -244,34 +248,57 @@ fn settle_scene(count: u64) -> Scene {
     sc
 }
 
+/// Positions, velocities and angular velocities after `steps` steps of `settle_scene(count)`
+/// on `threads` threads.
+fn settled_state(threads: usize, count: u64, steps: u64, spacing: f64) -> Vec<[f64; 3]> {
+    let sc = settle_scene_spaced(count, spacing);
+    let mut sim =
+        Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-5, Path::new(".")).unwrap();
+    let opts = RunOptions {
+        out_dir: scratch(&format!("threads{threads}_{count}")),
+        max_steps: Some(steps),
+        threads,
+        ..Default::default()
+    };
+    sim.run_schedule(&opts, &mut |_| {}).unwrap();
+    let p = sim.particles();
+    p.pos
+        .iter()
+        .chain(p.vel.iter())
+        .chain(p.omega.iter())
+        .map(|v| v.to_array())
+        .collect()
+}
+
+fn assert_same_bits(a: &[[f64; 3]], b: &[[f64; 3]], what: &str) {
+    assert_eq!(a.len(), b.len());
+    for (k, (x, y)) in a.iter().zip(b).enumerate() {
+        for c in 0..3 {
+            assert_eq!(x[c].to_bits(), y[c].to_bits(), "{what}: value {k}");
+        }
+    }
+}
+
 #[test]
 fn same_result_with_one_and_two_threads() {
     // Bitwise: forces are summed in contact order and kernels run on fixed chunks.
-    let run = |threads: usize| {
-        let sc = settle_scene(300);
-        let mut sim =
-            Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-5, Path::new(".")).unwrap();
-        let opts = RunOptions {
-            out_dir: scratch(&format!("threads{threads}")),
-            max_steps: Some(60),
-            threads,
-            ..Default::default()
-        };
-        sim.run_schedule(&opts, &mut |_| {}).unwrap();
-        sim.particles()
-            .pos
-            .iter()
-            .chain(sim.particles().omega.iter())
-            .map(|v| v.to_array())
-            .collect::<Vec<_>>()
-    };
-    let a = run(1);
-    let b = run(2);
-    assert_eq!(a.len(), 600);
-    for (x, y) in a.iter().zip(&b) {
-        for k in 0..3 {
-            assert_eq!(x[k].to_bits(), y[k].to_bits());
-        }
+    let a = settled_state(1, 300, 60, 2.02e-3);
+    let b = settled_state(2, 300, 60, 2.02e-3);
+    assert_eq!(a.len(), 900);
+    assert_same_bits(&a, &b, "2 threads");
+}
+
+/// A bed in contact within a few steps (lattice spacing 2.0005 mm for 2 mm beads: about
+/// 5 000 contacts, ~40 chunks): on two threads
+/// the second worker adds straight to the particles out of the front worker's reach, on
+/// three a third leaves records from the back, and the split point moves from step to step
+/// with the workers' speeds. None of that may change a bit.
+#[test]
+fn a_dense_bed_has_the_same_bits_on_one_two_and_three_threads() {
+    let a = settled_state(1, 2000, 60, 2.0005e-3);
+    for threads in [2, 3] {
+        let b = settled_state(threads, 2000, 60, 2.0005e-3);
+        assert_same_bits(&a, &b, &format!("{threads} threads"));
     }
 }
 
