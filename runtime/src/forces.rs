@@ -172,6 +172,11 @@ thread_local! {
     static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::new());
 }
 
+/// A value alone on its cache lines (two, as the CPU may fetch lines in pairs), so that
+/// threads writing it do not slow down those using its neighbours.
+#[repr(align(128))]
+struct Line<T>(T);
+
 /// A raw pointer that worker threads may share; every use writes disjoint elements.
 #[derive(Clone, Copy)]
 struct Shared<T>(*mut T);
@@ -506,8 +511,8 @@ impl Forces {
         // The jobs not yet taken of [0, sc) and of [sc, nj): [front, back), packed as
         // front | back << 32.
         let spans = [
-            AtomicU64::new((sc as u64) << 32),
-            AtomicU64::new((nj as u64) << 32 | sc as u64),
+            Line(AtomicU64::new((sc as u64) << 32)),
+            Line(AtomicU64::new((nj as u64) << 32 | sc as u64)),
         ];
         let xpairs = XPairs::of(&self.xgeom, &self.xstart);
         let Forces {
@@ -546,7 +551,8 @@ impl Forces {
         };
         let prev: &[ContactSet] = sets;
         // Takes the next job of a span from its front or from its back.
-        let take = |span: &AtomicU64, front: bool| {
+        let take = |span: &Line<AtomicU64>, front: bool| {
+            let span = &span.0;
             let mut cur = span.load(Ordering::Relaxed);
             loop {
                 let (f, b) = (cur & 0xffff_ffff, cur >> 32);
@@ -580,6 +586,10 @@ impl Forces {
         // either span, leaves records. Returns the chunks taken from [0, sc) and in all.
         let worker = |role: usize| {
             let (mut first, mut taken) = (0, 0);
+            // The largest overlap ratio of this worker's chunks (as the bits of a
+            // non-negative f64, ordered as the values), shared once at the end: a shared
+            // maximum per chunk moved its cache line between the cores.
+            let mut ratio_bits = 0f64.to_bits();
             loop {
                 let (job, sink) = match role {
                     0 => match take(&spans[0], true) {
@@ -621,7 +631,7 @@ impl Forces {
                 });
                 // SAFETY: this job's own entry.
                 unsafe { *rec_lens.ptr().add(job) = nrec as u32 };
-                max_ratio.fetch_max(ratio.to_bits(), Ordering::Relaxed);
+                ratio_bits = ratio_bits.max(ratio.to_bits());
                 if let Some((g, i)) = bad {
                     first_bad.fetch_min(g, Ordering::Relaxed);
                     let mut b = bad_particle.lock().unwrap_or_else(|e| e.into_inner());
@@ -630,6 +640,7 @@ impl Forces {
                     }
                 }
             }
+            max_ratio.fetch_max(ratio_bits, Ordering::Relaxed);
             (first, taken)
         };
         let (front_jobs, front_taken) = if threads == 1 {
