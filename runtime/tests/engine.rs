@@ -217,7 +217,7 @@ fn settle_scene(count: u64) -> Scene {
 
 fn settle_scene_spaced(count: u64, spacing: f64) -> Scene {
     // S1-like: 2 mm beads, E = 5 MPa, ν = 0.3, e = 0.5, μ = 0.5, a closed box; a dense lattice
-    // (spacing 2.02 mm) so that contacts form in the first steps.
+    // (`settle_scene`: spacing 2.02 mm) so that contacts form in the first steps.
     let r = 1e-3;
     let mut sc = scene(vec![material("glass", 2500.0, 5e6, 0.3)], r, &[[0, 0]], 0.0);
     sc.name = "settle".into();
@@ -288,11 +288,11 @@ fn same_result_with_one_and_two_threads() {
     assert_same_bits(&a, &b, "2 threads");
 }
 
-/// A bed in contact within a few steps (lattice spacing 2.0005 mm for 2 mm beads: about
-/// 5 000 contacts, ~40 chunks): on two threads
-/// the second worker adds straight to the particles out of the front worker's reach, on
-/// three a third leaves records from the back, and the split point moves from step to step
-/// with the workers' speeds. None of that may change a bit.
+/// A bed in contact within a few steps (lattice spacing 2.0005 mm for 2 mm beads: 2 700 to
+/// 3 800 contacts, 21 to 30 chunks): on two threads the second worker adds straight to the
+/// particles out of the front worker's reach, on three a third leaves records from the back,
+/// and the split point moves from step to step with the workers' speeds. None of that may
+/// change a bit.
 #[test]
 fn a_dense_bed_has_the_same_bits_on_one_two_and_three_threads() {
     let a = settled_state(1, 2000, 60, 2.0005e-3);
