@@ -567,6 +567,10 @@ fn cmd_run(
                 summary.particle_steps_per_s,
                 path.display()
             );
+            eprintln!(
+                "{}",
+                phase_line(&summary.time_by_phase, summary.wall_time_s)
+            );
             if summary.lost_particles > 0 {
                 eprintln!(
                     "{} particle(s) left the domain and were removed",
@@ -616,6 +620,21 @@ fn cmd_run(
             ExitCode::from(3)
         }
     }
+}
+
+/// One line saying where a run's wall time went, phase by phase (those that took at least
+/// half a percent), as seconds and shares of `wall`.
+fn phase_line(t: &dem_runtime::timers::PhaseTimes, wall: f64) -> String {
+    let parts: Vec<String> = t
+        .rows()
+        .iter()
+        .filter(|(_, s)| *s > 0.005 * wall)
+        .map(|(name, s)| {
+            let share = if wall > 0.0 { 100.0 * s / wall } else { 0.0 };
+            format!("{name} {s:.2} s ({share:.0}%)")
+        })
+        .collect();
+    format!("time by phase: {}", parts.join(" | "))
 }
 
 fn cmd_bench(

@@ -225,6 +225,41 @@ fn run_writes_vtk_csv_and_summary() {
     assert!((summary["simulated_time_s"].as_f64().expect("time") - 4e-3).abs() < 1e-12);
     assert!(Path::new(&dir.join("settle.pvd")).is_file());
     assert!(Path::new(&dir.join("settle.csv")).is_file());
+    // Where the time went: every phase a sphere settling goes through took some, none of
+    // them is negative, and they add up to the wall time (the timed intervals are disjoint
+    // and lie within it; the rest is `other_s`), to the rounding of a few thousand sums.
+    let phases = &summary["time_by_phase"];
+    let wall = summary["wall_time_s"].as_f64().expect("wall");
+    let mut total = 0.0;
+    for name in [
+        "integrate_s",
+        "neighbor_s",
+        "pairs_s",
+        "exact_s",
+        "walls_s",
+        "laws_s",
+        "sums_s",
+        "output_s",
+        "other_s",
+    ] {
+        let t = phases[name]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{name}: {phases}"));
+        assert!(t >= 0.0, "{name}: {t}");
+        total += t;
+    }
+    assert!(
+        (total - wall).abs() <= 1e-9 * wall.max(1.0),
+        "{total} vs {wall}"
+    );
+    // (Not `neighbor_s`: the first build comes before the loop, and 400 steps may need no other.)
+    for name in ["integrate_s", "pairs_s", "walls_s", "laws_s", "output_s"] {
+        assert!(phases[name].as_f64() > Some(0.0), "{name}: {phases}");
+    }
+    // Spheres have no exact narrow phase.
+    assert_eq!(phases["exact_s"].as_f64(), Some(0.0), "{phases}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("time by phase: integrate "), "{err}");
 }
 
 #[test]
@@ -287,6 +322,9 @@ fn simd_levels_give_the_same_bits() {
         .expect("json");
         let contacts = summary["contacts_final"].as_u64().expect("contacts");
         let energy = summary["kinetic_energy_final_j"].as_f64().expect("energy");
+        // Ellipsoids go through the exact narrow phase, and it is timed.
+        let exact = summary["time_by_phase"]["exact_s"].as_f64();
+        assert!(exact > Some(0.0), "{exact:?}");
         (contacts, energy.to_bits())
     };
     let auto = run(None);

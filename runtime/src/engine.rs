@@ -32,6 +32,7 @@ use crate::placement::{self, Occupancy, OrientationSource, VectorSource};
 use crate::rng::Rng;
 use crate::scene::{EventAction, OutputKind, Placement, Scene, Schedule};
 use crate::shapes::ShapeInfo;
+use crate::timers::{Lap, PhaseTimes};
 use crate::walls::{WallGeom, WallState};
 
 /// Instantaneous quantities of the system (the names of [`crate::scene::RECORD_QUANTITIES`]).
@@ -232,6 +233,8 @@ pub struct RunSummary {
     /// Why the run was stopped, when a stability monitor tripped (`status` is then
     /// `unstable: <cause>`).
     pub instability: Option<crate::monitor::Failure>,
+    /// Where `wall_time_s` went, by phase of the step (they add up to it).
+    pub time_by_phase: PhaseTimes,
 }
 
 /// Pouring in progress for one group.
@@ -335,6 +338,9 @@ pub struct Simulation {
     /// lost-particle check of the same step).
     outside_hint: Option<bool>,
     single_radius_allowed: bool,
+    /// Seconds spent so far in the phases the engine times itself (integration, neighbour
+    /// lists, outputs); the force evaluation's are in `forces.times`.
+    times: PhaseTimes,
 }
 
 impl std::fmt::Debug for Simulation {
@@ -545,6 +551,7 @@ impl Simulation {
             next_event: 0,
             forces_stale: true,
             forces_cleared: false,
+            times: PhaseTimes::default(),
             max_bounding_radius,
             densities: scene.materials.iter().map(|m| m.density).collect(),
             group_shapes: scene.groups.iter().map(|g| (g.shape, g.material)).collect(),
@@ -1066,7 +1073,9 @@ impl Simulation {
             None => self.nlist.needs_rebuild(&self.spheres, &self.pbox),
         };
         if rebuild {
+            let mut lap = Lap::start();
             self.nlist.build(&self.spheres, &self.pbox);
+            lap.charge(&mut self.times.neighbor_s);
         }
         self.uniform_paths();
         let p = &mut self.particles;
@@ -1248,10 +1257,14 @@ impl Simulation {
         self.outside_hint = None;
         self.apply_events();
         self.pour();
+        // Events and pouring go to no phase (`other`); the force evaluations time themselves.
+        let mut lap = Lap::start();
         if self.forces_stale {
             // The forces change: the pending half kick takes the old ones.
             self.settle_kick();
+            lap.charge(&mut self.times.integrate_s);
             self.compute_forces(false)?;
+            lap.restart();
         }
         let pre = std::mem::take(&mut self.kick_pending);
         let h = 0.5 * self.dt;
@@ -1290,12 +1303,14 @@ impl Simulation {
         } else {
             integrate::kick_drift(&mut self.particles, self.gravity, h, self.dt, pre);
         }
+        lap.charge(&mut self.times.integrate_s);
         for w in &mut self.walls {
             if w.moving && w.motion.is_some() {
                 w.advance(self.dt);
                 self.walls_version += 1;
             }
         }
+        lap.restart();
         if periodic {
             let pbox = self.pbox;
             self.particles
@@ -1309,12 +1324,15 @@ impl Simulation {
         }
         self.steps += 1;
         self.time = self.steps as f64 * self.dt;
+        lap.charge(&mut self.times.integrate_s);
         self.compute_forces(true)?;
         // Until settled, the velocities are the ones the forces were evaluated with (what
         // `contacts()` reads then); the removal of lost particles keeps each particle's force
         // with it.
         self.kick_pending = true;
+        let mut lap = Lap::start();
         self.remove_lost();
+        lap.charge(&mut self.times.integrate_s);
         Ok(())
     }
 
@@ -1733,7 +1751,9 @@ impl Simulation {
             }
         }
         let stop_requested = || opts.stop.as_ref().is_some_and(|f| f.load(Ordering::SeqCst));
+        let times0 = self.phase_times();
         let t0 = Instant::now();
+        let mut lap = Lap::start();
         let mut files = 0usize;
         let mut done = 0u64;
         let mut interrupted = false;
@@ -1749,12 +1769,14 @@ impl Simulation {
             let full = done.is_multiple_of(crate::monitor::CHECK_EVERY) || self.outputs_due();
             if full {
                 self.settle_kick();
+                lap.charge(&mut self.times.integrate_s);
             }
             if let Some(what) = self.monitor(full, &mut watch, &mut lost_seen) {
                 failure = Some(crate::monitor::Failure::new(what, self.steps, self.time));
                 break;
             }
             self.write_outputs(&opts.out_dir, false, &mut files)?;
+            lap.charge(&mut self.times.output_s);
             if done == total {
                 break;
             }
@@ -1766,9 +1788,11 @@ impl Simulation {
                 failure = Some(unstable(e)?);
                 break;
             }
+            lap.restart();
             done += 1;
             if done.is_multiple_of(report_every) || done == total {
                 self.settle_kick();
+                lap.charge(&mut self.times.integrate_s);
                 let st = self.stats();
                 progress(&Progress {
                     step: done,
@@ -1780,9 +1804,12 @@ impl Simulation {
                     kinetic_energy: st.kinetic_energy,
                     lost: self.lost_count,
                 });
+                lap.charge(&mut self.times.output_s);
             }
         }
+        lap.restart();
         self.settle_kick();
+        lap.charge(&mut self.times.integrate_s);
         if failure.is_none() {
             if let Some(what) = self.monitor(true, &mut watch, &mut lost_seen) {
                 failure = Some(crate::monitor::Failure::new(what, self.steps, self.time));
@@ -1812,7 +1839,10 @@ impl Simulation {
             } else {
                 None
             };
+        // Charged before the wall time is read: every timed interval lies within it.
+        lap.charge(&mut self.times.output_s);
         let wall = t0.elapsed().as_secs_f64();
+        let time_by_phase = self.phase_times().since(&times0, wall);
         let st = self.stats();
         Ok(RunSummary {
             case: self.name.clone(),
@@ -1844,7 +1874,25 @@ impl Simulation {
             lost: self.lost.clone(),
             checkpoint,
             instability: failure,
+            time_by_phase,
         })
+    }
+
+    /// Seconds spent so far in each timed phase, over every run and step of this simulation
+    /// (`other_s` is left at zero: only a run's wall time defines it).
+    pub fn phase_times(&self) -> PhaseTimes {
+        let (e, f) = (&self.times, &self.forces.times);
+        PhaseTimes {
+            integrate_s: e.integrate_s,
+            neighbor_s: e.neighbor_s,
+            pairs_s: f.pairs_s,
+            exact_s: f.exact_s,
+            walls_s: f.walls_s,
+            laws_s: f.laws_s,
+            sums_s: f.sums_s,
+            output_s: e.output_s,
+            other_s: 0.0,
+        }
     }
 
     /// Kinetic, rotational and potential energy, the last above the domain's lowest corner

@@ -46,6 +46,7 @@ use crate::math::Vec3;
 use crate::mesh::MeshScratch;
 use crate::particles::Spheres;
 use crate::reference::col;
+use crate::timers::{Lap, PhaseTimes};
 use crate::walls::{WallGeom, WallHit, WallState};
 
 /// Neighbour-list pairs per block of the overlap pass.
@@ -397,6 +398,9 @@ pub struct Forces {
     split: Option<f64>,
     /// The sets being built (swapped with the committed ones).
     next: Vec<ContactSet>,
+    /// Seconds spent so far in each phase of the evaluation (its pairs, exact, walls, laws
+    /// and sums; the others stay zero here).
+    pub times: PhaseTimes,
 }
 
 impl Forces {
@@ -421,9 +425,18 @@ impl Forces {
         commit: bool,
     ) -> Outcome {
         let nk = world.laws.len();
+        let mut lap = Lap::start();
         self.find_pairs(world);
+        lap.charge(&mut self.times.pairs_s);
         self.find_exact_pairs(world);
+        // A scene with no exact bodies has no such phase (zero, not a few clock reads).
+        if world.exact.is_some() {
+            lap.charge(&mut self.times.exact_s);
+        } else {
+            lap.restart();
+        }
         self.find_walls(world);
+        lap.charge(&mut self.times.walls_s);
         let nsph = self.touch.len();
         let npairs = nsph + self.xpairs().len();
         let total = npairs + self.walls.len();
@@ -526,6 +539,7 @@ impl Forces {
             rec_len,
             split: split_share,
             next,
+            times,
             ..
         } = self;
         let recp = (
@@ -655,6 +669,7 @@ impl Forces {
                 worker(0)
             })
         };
+        lap.charge(&mut times.laws_s);
         if mid {
             // Where the front worker stopped this time (the contacts change little between
             // steps): only the speed depends on it, never a sum.
@@ -676,6 +691,7 @@ impl Forces {
         };
         let tb = (!tb_is_ta).then_some(&rec_tb[..]);
         scatter_parts(rec, rec_ij, tb, &segs, &mut sums, threads);
+        lap.charge(&mut times.sums_s);
         if commit {
             for (set, next) in sets.iter_mut().zip(next.iter_mut()) {
                 std::mem::swap(set, next);

@@ -26,6 +26,7 @@ pub mod reference;
 pub mod rng;
 pub mod scene;
 pub mod shapes;
+pub mod timers;
 pub mod walls;
 
 pub use engine::{Progress, RunOptions, RunSummary, Simulation, Stats};
