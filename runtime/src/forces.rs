@@ -1051,184 +1051,215 @@ impl Forces {
         self.xwalls.clear();
         let ex = world.exact.as_ref();
         let is_exact = |s: usize| ex.is_some_and(|e| e.is_exact(sph, s));
-        for (w, wall) in world.walls.iter().enumerate() {
+        let listed = |cands: &[Option<Candidates>], w: usize| {
+            let wall = &world.walls[w];
+            !wall.active || matches!(&cands[w], Some(c) if c.geom == wall.geom)
+        };
+        let nw = world.walls.len();
+        let mut w = 0;
+        while w < nw {
+            let wall = &world.walls[w];
             if !wall.active {
+                w += 1;
+                continue;
+            }
+            if listed(&self.candidates, w) {
+                // The walls from here on with candidate lists, tested together: the box's
+                // six planes are a few hundred candidates each, too few to share one wall's
+                // among threads.
+                let mut end = w;
+                while end < nw && listed(&self.candidates, end) {
+                    end += 1;
+                }
+                self.plane_walls(world, w..end);
+                w = end;
                 continue;
             }
             let props_of =
                 |s: usize| table[b.material[sph.owner[s] as usize] as usize * nmat + wall.material];
-            match &self.candidates[w] {
-                Some(c) if c.geom == wall.geom => {
-                    let lookup = &self.lookup;
-                    // The contacts of one block of candidates, the exact ones' geometry
-                    // pushed to `geoms` and indexed by their place there plus `base`.
-                    let block = |blk: &[u32],
-                                 found: &mut Vec<WallContact>,
-                                 geoms: &mut Vec<ContactGeom>,
-                                 base: u32| {
-                        if let (None, WallGeom::Plane { point, normal }) = (ex, &wall.geom) {
-                            // Spheres at a plane: first the overlaps of a run of candidates
-                            // with no branch, so that their position loads (far apart in
-                            // memory) overlap each other, then the contacts among them. The
-                            // arithmetic is `WallState::contact`'s.
-                            for part in blk.chunks(64) {
-                                let mut ov = [0.0f64; 64];
-                                for (o, &s) in ov.iter_mut().zip(part) {
-                                    let s = s as usize;
-                                    *o = sph.radius[s] - (sph.pos[s] - *point).dot(*normal);
-                                }
-                                for (&overlap, &s) in ov.iter().zip(part) {
-                                    // No contact unless `overlap > 0` (not for NaN), as in
-                                    // `contact`.
-                                    if overlap.is_nan() || overlap <= 0.0 {
-                                        continue;
-                                    }
-                                    let Some(props) = props_of(s as usize) else {
-                                        continue;
-                                    };
-                                    found.push(WallContact {
-                                        s,
-                                        w: w as u32,
-                                        exact: NOT_EXACT,
-                                        x: sph.pos[s as usize],
-                                        hit: WallHit {
-                                            overlap,
-                                            normal: *normal,
-                                            sub: 0,
-                                        },
-                                        props,
-                                    });
-                                }
+            let found: Vec<(WallContact, Option<ContactGeom>)> = (0..sph.len())
+                .into_par_iter()
+                .with_min_len(512)
+                .map_init(
+                    || (MeshScratch::default(), Vec::new()),
+                    |(scratch, hits), s| {
+                        let x = sphere_wall_hits(wall, s, sph, pbox, scratch, hits);
+                        let Some(props) = props_of(s) else {
+                            return Vec::new();
+                        };
+                        let wc = |hit: WallHit| WallContact {
+                            s: s as u32,
+                            w: w as u32,
+                            exact: NOT_EXACT,
+                            x,
+                            hit,
+                            props,
+                        };
+                        match (is_exact(s), ex) {
+                            // An exact body meets a mesh where its bounding sphere touches
+                            // it (`exact::mesh_contacts`).
+                            (true, Some(e)) if matches!(wall.geom, WallGeom::Mesh { .. }) => {
+                                let mut found = Vec::new();
+                                crate::exact::mesh_contacts(
+                                    w, wall, hits, x, s, sph, b, e, pbox, props, &mut found,
+                                );
+                                found
+                                    .into_iter()
+                                    .map(|(hit, g)| (wc(hit), Some(g)))
+                                    .collect::<Vec<_>>()
                             }
-                            return;
-                        }
-                        for &s in blk {
-                            let s = s as usize;
-                            let Some(hit) = wall.contact(sph.pos[s], sph.radius[s]) else {
-                                continue;
-                            };
-                            let Some(props) = props_of(s) else {
-                                continue;
-                            };
-                            let mut exact = NOT_EXACT;
-                            if let (true, Some(e)) = (is_exact(s), ex) {
-                                // The lookups are this neighbour-list build's (the overlap
-                                // pass gathers them before).
-                                let g = match lookup.get(s) {
-                                    Some(look) => crate::exact::wall_looked(
-                                        w, wall, s, sph, b, e, look, props,
-                                    ),
-                                    None => crate::exact::wall(w, wall, s, sph, b, e, props),
-                                };
-                                let Some(g) = g else {
-                                    continue;
-                                };
-                                exact = base + geoms.len() as u32;
-                                geoms.push(g);
-                            }
-                            found.push(WallContact {
-                                s: s as u32,
-                                w: w as u32,
-                                exact,
-                                x: sph.pos[s],
-                                hit,
-                                props,
-                            });
-                        }
-                    };
-                    // A few thousand plane tests of spheres cost less than a fork and join (on
-                    // two threads the other thread would mostly wait); an exact body's test
-                    // costs several times a sphere's.
-                    let serial = if ex.is_some() {
-                        WALL_BLOCK
-                    } else {
-                        WALL_SERIAL
-                    };
-                    if c.spheres.len() <= serial {
-                        // Straight into the lists: `xwalls` holds the geometry already found.
-                        block(&c.spheres, &mut self.walls, &mut self.xwalls, 0);
-                        continue;
-                    }
-                    // Blocks of candidates in parallel, each with its own contacts, joined
-                    // in candidate order: the same list on any number of threads.
-                    let found: Vec<(Vec<WallContact>, Vec<ContactGeom>)> = c
-                        .spheres
-                        .par_chunks(WALL_BLOCK)
-                        .map(|blk| {
-                            let (mut found, mut geoms) =
-                                (Vec::with_capacity(blk.len()), Vec::new());
-                            block(blk, &mut found, &mut geoms, 0);
-                            (found, geoms)
-                        })
-                        .collect();
-                    for (found, geoms) in found {
-                        let base = self.xwalls.len() as u32;
-                        self.walls.extend(found.into_iter().map(|mut wc| {
-                            if wc.exact != NOT_EXACT {
-                                wc.exact += base;
-                            }
-                            wc
-                        }));
-                        self.xwalls.extend(geoms);
-                    }
-                }
-                _ => {
-                    let found: Vec<(WallContact, Option<ContactGeom>)> = (0..sph.len())
-                        .into_par_iter()
-                        .with_min_len(512)
-                        .map_init(
-                            || (MeshScratch::default(), Vec::new()),
-                            |(scratch, hits), s| {
-                                let x = sphere_wall_hits(wall, s, sph, pbox, scratch, hits);
-                                let Some(props) = props_of(s) else {
-                                    return Vec::new();
-                                };
-                                let wc = |hit: WallHit| WallContact {
-                                    s: s as u32,
-                                    w: w as u32,
-                                    exact: NOT_EXACT,
-                                    x,
-                                    hit,
-                                    props,
-                                };
-                                match (is_exact(s), ex) {
-                                    // An exact body meets a mesh where its bounding
-                                    // sphere touches it (`exact::mesh_contacts`).
-                                    (true, Some(e))
-                                        if matches!(wall.geom, WallGeom::Mesh { .. }) =>
-                                    {
-                                        let mut found = Vec::new();
-                                        crate::exact::mesh_contacts(
-                                            w, wall, hits, x, s, sph, b, e, pbox, props, &mut found,
-                                        );
-                                        found
-                                            .into_iter()
-                                            .map(|(hit, g)| (wc(hit), Some(g)))
-                                            .collect::<Vec<_>>()
-                                    }
-                                    (true, Some(e)) => match hits.first() {
-                                        Some(&hit) => {
-                                            crate::exact::wall(w, wall, s, sph, b, e, props)
-                                                .map(|g| vec![(wc(hit), Some(g))])
-                                                .unwrap_or_default()
-                                        }
-                                        None => Vec::new(),
-                                    },
-                                    _ => hits.iter().map(|&hit| (wc(hit), None)).collect(),
-                                }
+                            (true, Some(e)) => match hits.first() {
+                                Some(&hit) => crate::exact::wall(w, wall, s, sph, b, e, props)
+                                    .map(|g| vec![(wc(hit), Some(g))])
+                                    .unwrap_or_default(),
+                                None => Vec::new(),
                             },
-                        )
-                        .flat_map_iter(|v| v)
-                        .collect();
-                    for (mut wc, g) in found {
-                        if let Some(g) = g {
-                            wc.exact = self.xwalls.len() as u32;
-                            self.xwalls.push(g);
+                            _ => hits.iter().map(|&hit| (wc(hit), None)).collect(),
                         }
-                        self.walls.push(wc);
+                    },
+                )
+                .flat_map_iter(|v| v)
+                .collect();
+            for (mut wc, g) in found {
+                if let Some(g) = g {
+                    wc.exact = self.xwalls.len() as u32;
+                    self.xwalls.push(g);
+                }
+                self.walls.push(wc);
+            }
+            w += 1;
+        }
+    }
+
+    /// The contacts of the walls `walls` (each inactive or with a candidate list for its
+    /// present geometry), appended in order of wall and candidate.
+    fn plane_walls(&mut self, world: &World, walls: std::ops::Range<usize>) {
+        let (sph, b) = (world.spheres, &world.bodies);
+        let (table, nmat) = (world.table, world.nmat);
+        let ex = world.exact.as_ref();
+        let is_exact = |s: usize| ex.is_some_and(|e| e.is_exact(sph, s));
+        let (lookup, cands) = (&self.lookup, &self.candidates);
+        let lists = || {
+            walls.clone().filter_map(|w| {
+                let c = cands[w].as_ref().filter(|_| world.walls[w].active)?;
+                Some((w, c.spheres.as_slice()))
+            })
+        };
+        // The contacts of one block of candidates of wall `w`, the exact ones' geometry pushed
+        // to `geoms` and indexed by their place there plus `base`.
+        let block = |w: usize,
+                     blk: &[u32],
+                     found: &mut Vec<WallContact>,
+                     geoms: &mut Vec<ContactGeom>,
+                     base: u32| {
+            let wall = &world.walls[w];
+            let props_of =
+                |s: usize| table[b.material[sph.owner[s] as usize] as usize * nmat + wall.material];
+            if let (None, WallGeom::Plane { point, normal }) = (ex, &wall.geom) {
+                // Spheres at a plane: first the overlaps of a run of candidates with no
+                // branch, so that their position loads (far apart in memory) overlap each
+                // other, then the contacts among them. The arithmetic is
+                // `WallState::contact`'s.
+                for part in blk.chunks(64) {
+                    let mut ov = [0.0f64; 64];
+                    for (o, &s) in ov.iter_mut().zip(part) {
+                        let s = s as usize;
+                        *o = sph.radius[s] - (sph.pos[s] - *point).dot(*normal);
+                    }
+                    for (&overlap, &s) in ov.iter().zip(part) {
+                        // No contact unless `overlap > 0` (not for NaN), as in `contact`.
+                        if overlap.is_nan() || overlap <= 0.0 {
+                            continue;
+                        }
+                        let Some(props) = props_of(s as usize) else {
+                            continue;
+                        };
+                        found.push(WallContact {
+                            s,
+                            w: w as u32,
+                            exact: NOT_EXACT,
+                            x: sph.pos[s as usize],
+                            hit: WallHit {
+                                overlap,
+                                normal: *normal,
+                                sub: 0,
+                            },
+                            props,
+                        });
                     }
                 }
+                return;
             }
+            for &s in blk {
+                let s = s as usize;
+                let Some(hit) = wall.contact(sph.pos[s], sph.radius[s]) else {
+                    continue;
+                };
+                let Some(props) = props_of(s) else {
+                    continue;
+                };
+                let mut exact = NOT_EXACT;
+                if let (true, Some(e)) = (is_exact(s), ex) {
+                    // The lookups are this neighbour-list build's (the overlap pass gathers
+                    // them before).
+                    let g = match lookup.get(s) {
+                        Some(look) => crate::exact::wall_looked(w, wall, s, sph, b, e, look, props),
+                        None => crate::exact::wall(w, wall, s, sph, b, e, props),
+                    };
+                    let Some(g) = g else {
+                        continue;
+                    };
+                    exact = base + geoms.len() as u32;
+                    geoms.push(g);
+                }
+                found.push(WallContact {
+                    s: s as u32,
+                    w: w as u32,
+                    exact,
+                    x: sph.pos[s],
+                    hit,
+                    props,
+                });
+            }
+        };
+        // A few thousand plane tests of spheres cost less than a fork and join (on two
+        // threads the other thread would mostly wait); an exact body's test costs several
+        // times a sphere's.
+        let serial = if ex.is_some() {
+            WALL_BLOCK
+        } else {
+            WALL_SERIAL
+        };
+        let total: usize = lists().map(|(_, c)| c.len()).sum();
+        if total <= serial {
+            // Straight into the lists: `xwalls` holds the geometry already found.
+            for (w, c) in lists() {
+                block(w, c, &mut self.walls, &mut self.xwalls, 0);
+            }
+            return;
+        }
+        // Blocks of candidates in parallel, each with its own contacts, joined in order of
+        // wall and candidate: the same list on any number of threads.
+        let tasks: Vec<(usize, &[u32])> = lists()
+            .flat_map(|(w, c)| c.chunks(WALL_BLOCK).map(move |blk| (w, blk)))
+            .collect();
+        let found: Vec<(Vec<WallContact>, Vec<ContactGeom>)> = tasks
+            .par_iter()
+            .map(|&(w, blk)| {
+                let (mut found, mut geoms) = (Vec::with_capacity(blk.len()), Vec::new());
+                block(w, blk, &mut found, &mut geoms, 0);
+                (found, geoms)
+            })
+            .collect();
+        for (found, geoms) in found {
+            let base = self.xwalls.len() as u32;
+            self.walls.extend(found.into_iter().map(|mut wc| {
+                if wc.exact != NOT_EXACT {
+                    wc.exact += base;
+                }
+                wc
+            }));
+            self.xwalls.extend(geoms);
         }
     }
 
