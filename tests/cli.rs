@@ -333,6 +333,55 @@ fn simd_levels_give_the_same_bits() {
     assert_eq!(run(Some("avx")), auto);
 }
 
+/// Ellipsoids near the box's faces (1 500 of them: about 600 wall candidates, enough for the
+/// planes' parallel blocks) give the same records on one, two and three threads: the wall
+/// contacts are joined in order of wall and candidate whatever the threads.
+#[test]
+fn ellipsoids_at_the_walls_give_the_same_bits_on_any_number_of_threads() {
+    let run = |threads: &str| {
+        let dir = tmp(&format!("walls_threads_{threads}"));
+        let out = dem()
+            .args([
+                "run",
+                "--set",
+                "count=1500",
+                "--steps",
+                "5000",
+                "--threads",
+                threads,
+            ])
+            .arg("--out")
+            .arg(&dir)
+            .arg(root().join("cases/settle_ellipsoids.dem"))
+            .output()
+            .expect("runs");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let summary: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join("summary.json")).expect("summary"),
+        )
+        .expect("json");
+        let walls = summary["time_by_phase"]["walls_s"].as_f64();
+        assert!(walls > Some(0.0), "{walls:?}");
+        std::fs::read(dir.join("settle.csv")).expect("records")
+    };
+    let one = run("1");
+    let text = String::from_utf8_lossy(&one);
+    // The bottom layers reach the floor after 40 ms: contacts in the last record.
+    let last = text.lines().last().unwrap_or("");
+    let contacts: u64 = last
+        .rsplit(',')
+        .next()
+        .and_then(|c| c.trim().parse().ok())
+        .unwrap_or(0);
+    assert!(contacts > 100, "too few contacts to test anything: {last}");
+    assert!(one == run("2"), "2 threads");
+    assert!(one == run("3"), "3 threads");
+}
+
 /// `dem bench cases/settle_ellipsoids.dem ARGS`, which must succeed: its stdout.
 fn bench_ellipsoids(args: &[&str]) -> String {
     let out = dem()

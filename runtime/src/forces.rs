@@ -1064,11 +1064,13 @@ impl Forces {
                 continue;
             }
             if listed(&self.candidates, w) {
-                // The walls from here on with candidate lists, tested together: the box's
-                // six planes are a few hundred candidates each, too few to share one wall's
-                // among threads.
-                let mut end = w;
-                while end < nw && listed(&self.candidates, end) {
+                // Exact bodies: the walls from here on with candidate lists, tested
+                // together (a box's six planes are a few hundred candidates each, too few
+                // to share one wall's among threads). Spheres: one wall at a time (their
+                // tests are cheap, and six walls side by side were no faster on two
+                // threads: performance.md).
+                let mut end = w + 1;
+                while ex.is_some() && end < nw && listed(&self.candidates, end) {
                     end += 1;
                 }
                 self.plane_walls(world, w..end);
