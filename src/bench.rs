@@ -15,6 +15,7 @@ use dem_compiler::kernels::{assemble, LawEngine, Specialise};
 use dem_compiler::laws::CheckedLaw;
 use dem_runtime::law::ContactLaw;
 use dem_runtime::scene::Scene;
+use dem_runtime::timers::PhaseTimes;
 use std::path::Path;
 use std::time::Instant;
 
@@ -307,6 +308,8 @@ struct Interleaved {
     seconds: Vec<f64>,
     contacts: Vec<Vec<dem_runtime::contact::ContactGeom>>,
     particles: Vec<usize>,
+    /// Where each side's stepping time went (`other` what the phases leave of `seconds`).
+    phases: Vec<PhaseTimes>,
 }
 
 /// Every side stepped `steps` times in slices of [`SLICE_STEPS`], taking turns (which side
@@ -327,6 +330,8 @@ fn interleaved_run(
             );
         }
         let n = sims.len();
+        // The set-up's first force evaluation is not the stepping's.
+        let start: Vec<PhaseTimes> = sims.iter().map(|s| s.phase_times()).collect();
         let mut seconds = vec![0.0f64; n];
         let mut done = 0;
         let mut first = 0;
@@ -334,16 +339,19 @@ fn interleaved_run(
             let len = SLICE_STEPS.min(steps - done);
             for k in (0..n).map(|k| (first + k) % n) {
                 let t = Instant::now();
-                for _ in 0..len {
-                    sims[k].step().map_err(|e| e.to_string())?;
-                }
+                // As a run steps (the closing half kicks deferred), not as `step` does.
+                sims[k].step_n(len).map_err(|e| e.to_string())?;
                 seconds[k] += t.elapsed().as_secs_f64();
             }
             done += len;
             first = (first + 1) % n.max(1);
         }
+        let phases = (0..n)
+            .map(|k| sims[k].phase_times().since(&start[k], seconds[k]))
+            .collect();
         Ok(Interleaved {
             seconds,
+            phases,
             contacts: sims.iter().map(|s| s.contacts().to_vec()).collect(),
             particles: sims.iter().map(|s| s.particles().len()).collect(),
         })
@@ -415,7 +423,44 @@ pub fn compare(
         "  case / baseline ({label}): {:.3}× the baseline's particle-steps/s",
         median(&mut ratios)
     );
+    for line in phase_table(&last.phases, last.seconds.as_slice(), o.steps) {
+        println!("{line}");
+    }
     Ok(())
+}
+
+/// Where a step of each side went in the last run, by phase: microseconds per step and the
+/// share of the side's stepping time, for the phases that hold at least 0.5 % of either
+/// side's. *Why:* a ratio says how much slower the case is, the phases say where.
+fn phase_table(phases: &[PhaseTimes], seconds: &[f64], steps: u64) -> Vec<String> {
+    let steps = steps.max(1) as f64;
+    let mut lines = vec![
+        "  time per step by phase (last run):".to_string(),
+        format!("    {:<10} {:>21}   {:>21}", "", "case", "baseline"),
+    ];
+    let rows: Vec<[(&str, f64); 9]> = phases.iter().map(|p| p.rows()).collect();
+    for r in 0..9 {
+        let share = |k: usize| {
+            if seconds[k] > 0.0 {
+                rows[k][r].1 / seconds[k]
+            } else {
+                0.0
+            }
+        };
+        if (0..rows.len()).all(|k| share(k) < 0.005) {
+            continue;
+        }
+        let cell = |k: usize| {
+            format!(
+                "{:>9.1} µs ({:>4.1} %)",
+                1e6 * rows[k][r].1 / steps,
+                100.0 * share(k)
+            )
+        };
+        let cells: Vec<String> = (0..rows.len()).map(cell).collect();
+        lines.push(format!("    {:<10} {}", rows[0][r].0, cells.join("   ")));
+    }
+    lines
 }
 
 #[cfg(test)]

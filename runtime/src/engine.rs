@@ -1222,8 +1222,20 @@ impl Simulation {
 
     /// Advances the system by one time step.
     pub fn step(&mut self) -> Result<(), RuntimeError> {
-        self.advance()?;
+        self.step_n(1)
+    }
+
+    /// `n` steps as a run takes them: each step's closing half kick folded into the next
+    /// one's kick and drift ([`Simulation::advance`]), the last one's applied at the end.
+    /// The bits of `n` calls of [`Simulation::step`], with one pass over the particles per
+    /// step less: what `dem bench` times, so that it measures the stepping of `dem run`.
+    pub fn step_n(&mut self, n: u64) -> Result<(), RuntimeError> {
+        for _ in 0..n {
+            self.advance()?;
+        }
+        let mut lap = Lap::start();
         self.settle_kick();
+        lap.charge(&mut self.times.integrate_s);
         Ok(())
     }
 

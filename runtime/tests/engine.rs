@@ -279,6 +279,38 @@ fn assert_same_bits(a: &[[f64; 3]], b: &[[f64; 3]], what: &str) {
     }
 }
 
+/// `step_n` defers each step's closing half kick into the next step's kick and drift, as a
+/// run does; it must give the bits of one `step` after another (the same additions from the
+/// same forces), including the time and the contacts' count.
+#[test]
+fn step_n_has_the_bits_of_single_steps() {
+    let sc = settle_scene(300);
+    let new = || Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-5, Path::new(".")).unwrap();
+    let state = |sim: &Simulation| {
+        let p = sim.particles();
+        p.pos
+            .iter()
+            .chain(p.vel.iter())
+            .chain(p.omega.iter())
+            .map(|v| v.to_array())
+            .collect::<Vec<_>>()
+    };
+    let (mut a, mut b) = (new(), new());
+    for _ in 0..150 {
+        a.step().unwrap();
+    }
+    b.step_n(100).unwrap();
+    b.step_n(50).unwrap();
+    assert_eq!(a.steps(), b.steps());
+    assert_eq!(a.time().to_bits(), b.time().to_bits());
+    assert!(a.stats().contacts > 100, "contacts {}", a.stats().contacts);
+    assert_eq!(a.stats().contacts, b.stats().contacts);
+    assert_same_bits(&state(&a), &state(&b), "step_n");
+    // Zero steps change nothing.
+    b.step_n(0).unwrap();
+    assert_same_bits(&state(&a), &state(&b), "step_n(0)");
+}
+
 #[test]
 fn same_result_with_one_and_two_threads() {
     // Bitwise: forces are summed in contact order and kernels run on fixed chunks.
