@@ -900,7 +900,21 @@ impl Forces {
                 let mut w = keys
                     .first()
                     .map_or(0, |&k0| warm_keys.partition_point(|&x| x < k0));
-                for ((key, dir), budget) in keys.iter().zip(dirs.iter_mut()).zip(budgets.iter_mut())
+                // The usual block of a settled bed: the same candidates as last step, one run
+                // of the last step's keys, whose warm starts are copied as a block (no merge).
+                let run = warm_keys.get(w..w + keys.len()) == Some(&keys[..]);
+                if run {
+                    dirs.copy_from_slice(&warm_dirs[w..w + keys.len()]);
+                    match warm_budget.get(w..w + keys.len()) {
+                        Some(b) if budgets_valid => budgets.copy_from_slice(b),
+                        _ => budgets.fill(0.0),
+                    }
+                }
+                for ((key, dir), budget) in keys
+                    .iter()
+                    .zip(dirs.iter_mut())
+                    .zip(budgets.iter_mut())
+                    .take(if run { 0 } else { keys.len() })
                 {
                     while w < warm_keys.len() && warm_keys[w] < *key {
                         w += 1;
