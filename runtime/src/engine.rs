@@ -1226,7 +1226,7 @@ impl Simulation {
     }
 
     /// `n` steps as a run takes them: each step's closing half kick folded into the next
-    /// one's kick and drift ([`Simulation::advance`]), the last one's applied at the end.
+    /// one's kick and drift (`Simulation::advance`), the last one's applied at the end.
     /// The bits of `n` calls of [`Simulation::step`], with one pass over the particles per
     /// step less: what `dem bench` times, so that it measures the stepping of `dem run`.
     pub fn step_n(&mut self, n: u64) -> Result<(), RuntimeError> {
