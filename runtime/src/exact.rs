@@ -1223,12 +1223,14 @@ impl Travel {
         self.travel.resize(n, 0.0);
         self.pos.extend_from_slice(&sph.pos[old..n]);
         self.quat.extend((old..n).map(quat_of));
-        // Parallel: a scene of many spheres and few exact bodies pays this per sphere.
+        // Parallel: a scene of many spheres and few exact bodies pays this per sphere, and
+        // it runs every step (blocks of 1 024, as the integrator's: 5 000 ellipsoids are
+        // five blocks, not one).
         self.travel
             .par_iter_mut()
             .zip(self.pos.par_iter_mut().zip(self.quat.par_iter_mut()))
             .enumerate()
-            .with_min_len(4096)
+            .with_min_len(1024)
             .for_each(|(s, (travel, (pos, quat)))| {
                 let (p, q) = (sph.pos[s], quat_of(s));
                 // |vec(q q̄₀)| = sin(θ/2) for unit quaternions.
