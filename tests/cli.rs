@@ -23,6 +23,21 @@ fn cases() -> Vec<PathBuf> {
     v
 }
 
+/// Asserts that a finished `dem` command succeeded, showing its stderr otherwise.
+fn assert_ok(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// The `summary.json` a run wrote to `dir`.
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary"))
+        .expect("json")
+}
+
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("dem-cli-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -210,14 +225,8 @@ fn run_writes_vtk_csv_and_summary() {
         .arg(root().join("cases/settle.dem"))
         .output()
         .expect("runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary"))
-            .expect("json");
+    assert_ok(&out);
+    let summary = summary(&dir);
     assert_eq!(summary["status"], "ok");
     assert_eq!(summary["particles"], 300);
     assert_eq!(summary["steps"], 400);
@@ -311,15 +320,8 @@ fn simd_levels_give_the_same_bits() {
             None => cmd.env_remove("DEM_SIMD"),
         };
         let out = cmd.output().expect("runs");
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let summary: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(dir.join("summary.json")).expect("summary"),
-        )
-        .expect("json");
+        assert_ok(&out);
+        let summary = summary(&dir);
         let contacts = summary["contacts_final"].as_u64().expect("contacts");
         let energy = summary["kinetic_energy_final_j"].as_f64().expect("energy");
         // Ellipsoids go through the exact narrow phase, and it is timed.
@@ -355,15 +357,8 @@ fn ellipsoids_at_the_walls_give_the_same_bits_on_any_number_of_threads() {
             .arg(root().join("cases/settle_ellipsoids.dem"))
             .output()
             .expect("runs");
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let summary: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(dir.join("summary.json")).expect("summary"),
-        )
-        .expect("json");
+        assert_ok(&out);
+        let summary = summary(&dir);
         let walls = summary["time_by_phase"]["walls_s"].as_f64();
         assert!(walls > Some(0.0), "{walls:?}");
         std::fs::read(dir.join("settle.csv")).expect("records")

@@ -261,6 +261,11 @@ fn settled_state(threads: usize, count: u64, steps: u64, spacing: f64) -> Vec<[f
         ..Default::default()
     };
     sim.run_schedule(&opts, &mut |_| {}).unwrap();
+    state_of(&sim)
+}
+
+/// Positions, velocities and angular velocities of `sim`'s particles.
+fn state_of(sim: &Simulation) -> Vec<[f64; 3]> {
     let p = sim.particles();
     p.pos
         .iter()
@@ -286,15 +291,6 @@ fn assert_same_bits(a: &[[f64; 3]], b: &[[f64; 3]], what: &str) {
 fn step_n_has_the_bits_of_single_steps() {
     let sc = settle_scene(300);
     let new = || Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-5, Path::new(".")).unwrap();
-    let state = |sim: &Simulation| {
-        let p = sim.particles();
-        p.pos
-            .iter()
-            .chain(p.vel.iter())
-            .chain(p.omega.iter())
-            .map(|v| v.to_array())
-            .collect::<Vec<_>>()
-    };
     let (mut a, mut b) = (new(), new());
     for _ in 0..150 {
         a.step().unwrap();
@@ -305,10 +301,10 @@ fn step_n_has_the_bits_of_single_steps() {
     assert_eq!(a.time().to_bits(), b.time().to_bits());
     assert!(a.stats().contacts > 100, "contacts {}", a.stats().contacts);
     assert_eq!(a.stats().contacts, b.stats().contacts);
-    assert_same_bits(&state(&a), &state(&b), "step_n");
+    assert_same_bits(&state_of(&a), &state_of(&b), "step_n");
     // Zero steps change nothing.
     b.step_n(0).unwrap();
-    assert_same_bits(&state(&a), &state(&b), "step_n(0)");
+    assert_same_bits(&state_of(&a), &state_of(&b), "step_n(0)");
 }
 
 #[test]
