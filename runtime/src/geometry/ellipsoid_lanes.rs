@@ -282,16 +282,16 @@ impl E {
         let ax = row3(f, s);
         let r = rotation_matrix(q);
         let a2 = [ax.x.mul(ax.x), ax.y.mul(ax.y), ax.z.mul(ax.z)];
-        let m = |i: usize, j: usize| {
-            r[i][0]
-                .mul(a2[0])
-                .mul(r[j][0])
-                .add(r[i][1].mul(a2[1]).mul(r[j][1]))
-                .add(r[i][2].mul(a2[2]).mul(r[j][2]))
-        };
         E {
             c: row3(f, c),
-            m: [m(0, 0), m(0, 1), m(0, 2), m(1, 1), m(1, 2), m(2, 2)],
+            m: [
+                shape_entry(&r, &a2, 0, 0),
+                shape_entry(&r, &a2, 0, 1),
+                shape_entry(&r, &a2, 0, 2),
+                shape_entry(&r, &a2, 1, 1),
+                shape_entry(&r, &a2, 1, 2),
+                shape_entry(&r, &a2, 2, 2),
+            ],
         }
     }
 
@@ -343,6 +343,18 @@ impl E {
         let (a, b, c) = self.tangent_radius(d, p, t1, t2);
         a.mul(c).sub(b.mul(b)).max(Lf::splat(0.0)).sqrt()
     }
+}
+
+/// Entry (i, j) of the shape matrix R diag(a²) Rᵀ, as `WorldEllipsoid::new` sums it. *Why
+/// a function:* as a closure it was not inlined, and each of the six calls went through
+/// memory for its sixteen lanes.
+#[inline(always)]
+fn shape_entry(r: &[[Lf; 3]; 3], a2: &[Lf; 3], i: usize, j: usize) -> Lf {
+    r[i][0]
+        .mul(a2[0])
+        .mul(r[j][0])
+        .add(r[i][1].mul(a2[1]).mul(r[j][1]))
+        .add(r[i][2].mul(a2[2]).mul(r[j][2]))
 }
 
 /// `Quat::to_matrix`.
