@@ -135,6 +135,7 @@ impl<T> LaneQueue<T> {
     }
 
     /// Queues `p` with its record `tag`; the queue must not be full.
+    #[inline]
     pub fn push(&mut self, p: &WarmPair, tag: T) {
         let e = self.len;
         let f = &mut self.f;
