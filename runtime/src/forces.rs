@@ -376,11 +376,8 @@ pub struct Forces {
     pub no_skip: bool,
     /// Candidate pairs skipped so far (see [`Travel`]).
     pub skipped: u64,
-    walls: Vec<WallContact>,
-    /// Geometry of the wall contacts of exact bodies.
-    xwalls: Vec<ContactGeom>,
-    candidates: Vec<Option<Candidates>>,
-    candidates_build: Option<u64>,
+    /// The wall contacts and what finds them.
+    wall: WallPart,
     /// Contacts of each interaction as global contact indices (only with several).
     items: Vec<Vec<u32>>,
     rec: Vec<ForceRec>,
@@ -407,7 +404,7 @@ impl Forces {
     /// The contacts of exact bodies found by the last evaluation: pairs (in list order),
     /// then wall contacts (by wall, then sphere).
     pub fn exact_contacts(&self) -> (impl Iterator<Item = &XContact>, &[ContactGeom]) {
-        (self.xpairs().iter(), &self.xwalls)
+        (self.xpairs().iter(), &self.wall.xwalls)
     }
 
     /// The exact pair contacts of the last evaluation, in list order.
@@ -426,20 +423,51 @@ impl Forces {
     ) -> Outcome {
         let nk = world.laws.len();
         let mut lap = Lap::start();
-        self.find_pairs(world);
-        lap.charge(&mut self.times.pairs_s);
-        self.find_exact_pairs(world);
-        // A scene with no exact bodies has no such phase (zero, not a few clock reads).
-        if world.exact.is_some() {
-            lap.charge(&mut self.times.exact_s);
-        } else {
+        if world.exact.is_none() && rayon::current_num_threads() > 1 {
+            // Without exact bodies the wall phase reads only positions, radii and its own
+            // candidate lists, nothing the pair phase writes: the two run side by side.
+            // *Why:* the walls of a box are mostly a serial pass of a few thousand tests,
+            // during which the second thread waited. The span is shared between the two
+            // phases in proportion to each one's own time.
+            let mut part = std::mem::take(&mut self.wall);
+            let (own_pairs, own_walls) = rayon::join(
+                || {
+                    let t = std::time::Instant::now();
+                    self.find_pairs(world);
+                    t.elapsed().as_secs_f64()
+                },
+                || {
+                    let t = std::time::Instant::now();
+                    part.find_walls(world, &[]);
+                    t.elapsed().as_secs_f64()
+                },
+            );
+            self.wall = part;
+            let times = &mut self.times;
+            lap.charge_split(
+                (&mut times.pairs_s, own_pairs),
+                (&mut times.walls_s, own_walls),
+            );
+            // No exact bodies: this only empties the exact candidates.
+            self.find_exact_pairs(world);
             lap.restart();
+        } else {
+            self.find_pairs(world);
+            lap.charge(&mut self.times.pairs_s);
+            self.find_exact_pairs(world);
+            // A scene with no exact bodies has no such phase (zero, not a few clock reads).
+            if world.exact.is_some() {
+                lap.charge(&mut self.times.exact_s);
+            } else {
+                lap.restart();
+            }
+            let part = &mut self.wall;
+            part.find_walls(world, &self.lookup);
+            lap.charge(&mut self.times.walls_s);
         }
-        self.find_walls(world);
-        lap.charge(&mut self.times.walls_s);
         let nsph = self.touch.len();
         let npairs = nsph + self.xpairs().len();
-        let total = npairs + self.walls.len();
+        let total = npairs + self.wall.walls.len();
         self.rec.resize(total, ForceRec::default());
         self.rec_ij.resize(total, [0; 2]);
         // With one interaction whose pairs' torques on j are those on i, no record keeps one.
@@ -470,7 +498,7 @@ impl Forces {
             for (x, c) in XPairs::of(&self.xgeom, &self.xstart).iter().enumerate() {
                 self.items[c.interaction as usize].push((nsph + x) as u32);
             }
-            for (w, wc) in self.walls.iter().enumerate() {
+            for (w, wc) in self.wall.walls.iter().enumerate() {
                 self.items[wc.props.interaction as usize].push((npairs + w) as u32);
             }
         }
@@ -530,8 +558,7 @@ impl Forces {
         let xpairs = XPairs::of(&self.xgeom, &self.xstart);
         let Forces {
             touch,
-            walls,
-            xwalls,
+            wall: WallPart { walls, xwalls, .. },
             items,
             rec,
             rec_ij,
@@ -1051,9 +1078,28 @@ impl Forces {
         self.warm_keys = keys;
         self.warm_dirs = dirs;
     }
+}
 
-    /// Sphere–wall contacts in order of wall, sphere, sub-contact.
-    fn find_walls(&mut self, world: &World) {
+/// What the wall phase of an evaluation writes: the contacts with walls and the candidate
+/// lists of plane walls. *Why apart from [`Forces`]:* for spheres this phase reads nothing
+/// the pair phase writes, and runs beside it ([`Forces::evaluate`]).
+#[derive(Debug, Default)]
+struct WallPart {
+    /// The contacts with walls, by wall, then sphere, then sub-contact.
+    walls: Vec<WallContact>,
+    /// Geometry of the wall contacts of exact bodies.
+    xwalls: Vec<ContactGeom>,
+    /// Per wall, the spheres that can touch it until the next neighbour-list build (plane
+    /// walls of a closed box; `None` for the others).
+    candidates: Vec<Option<Candidates>>,
+    /// The neighbour-list build the candidates are of.
+    candidates_build: Option<u64>,
+}
+
+impl WallPart {
+    /// Sphere–wall contacts in order of wall, sphere, sub-contact. `lookup`: the exact
+    /// bodies' lookups of this neighbour-list build (empty without exact bodies).
+    fn find_walls(&mut self, world: &World, lookup: &[crate::exact::Lookup]) {
         let (sph, b, pbox) = (world.spheres, &world.bodies, world.pbox);
         let (table, nmat) = (world.table, world.nmat);
         if self.candidates_build != Some(world.nlist.builds)
@@ -1087,7 +1133,7 @@ impl Forces {
                 while ex.is_some() && end < nw && listed(&self.candidates, end) {
                     end += 1;
                 }
-                self.plane_walls(world, w..end);
+                self.plane_walls(world, w..end, lookup);
                 w = end;
                 continue;
             }
@@ -1149,12 +1195,17 @@ impl Forces {
 
     /// The contacts of the walls `walls` (each inactive or with a candidate list for its
     /// present geometry), appended in order of wall and candidate.
-    fn plane_walls(&mut self, world: &World, walls: std::ops::Range<usize>) {
+    fn plane_walls(
+        &mut self,
+        world: &World,
+        walls: std::ops::Range<usize>,
+        lookup: &[crate::exact::Lookup],
+    ) {
         let (sph, b) = (world.spheres, &world.bodies);
         let (table, nmat) = (world.table, world.nmat);
         let ex = world.exact.as_ref();
         let is_exact = |s: usize| ex.is_some_and(|e| e.is_exact(sph, s));
-        let (lookup, cands) = (&self.lookup, &self.candidates);
+        let cands = &self.candidates;
         let lists = || {
             walls.clone().filter_map(|w| {
                 let c = cands[w].as_ref().filter(|_| world.walls[w].active)?;

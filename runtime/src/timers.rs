@@ -102,6 +102,21 @@ impl Lap {
         *phase += now.duration_since(self.0).as_secs_f64();
         self.0 = now;
     }
+
+    /// Adds the seconds since the last mark to two phases that ran side by side, shared in
+    /// proportion to each one's own time (`a.1`, `b.1`, seconds), and marks now: the two
+    /// shares add up to the span, as the phases of a run add up to its wall time. Equal
+    /// shares if neither took any time.
+    pub fn charge_split(&mut self, a: (&mut f64, f64), b: (&mut f64, f64)) {
+        let now = Instant::now();
+        let span = now.duration_since(self.0).as_secs_f64();
+        let (wa, wb) = (a.1.max(0.0), b.1.max(0.0));
+        let share = if wa + wb > 0.0 { wa / (wa + wb) } else { 0.5 };
+        let part = span * share;
+        *a.0 += part;
+        *b.0 += span - part;
+        self.0 = now;
+    }
 }
 
 #[cfg(test)]
@@ -130,6 +145,21 @@ mod tests {
         assert_eq!(total, 2.0);
         // Clock granularity can make the timed phases exceed the wall: never a negative rest.
         assert_eq!(b.since(&a, 1.0).other_s, 0.0);
+    }
+
+    #[test]
+    fn a_split_lap_shares_the_span_by_the_phases_own_times() {
+        let mut lap = Lap::start();
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        let (mut a, mut b) = (1.0, 2.0);
+        lap.charge_split((&mut a, 0.03), (&mut b, 0.01));
+        let (da, db) = (a - 1.0, b - 2.0);
+        // The span is at least the 20 ms slept; the shares are 3 : 1 to rounding.
+        assert!(da + db >= 0.02, "span {}", da + db);
+        assert!((da - 3.0 * db).abs() < 1e-12, "shares {da} and {db}");
+        let (mut c, mut d) = (0.0, 0.0);
+        lap.charge_split((&mut c, 0.0), (&mut d, 0.0));
+        assert_eq!(c, d);
     }
 
     #[test]
