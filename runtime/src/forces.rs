@@ -461,8 +461,7 @@ impl Forces {
             } else {
                 lap.restart();
             }
-            let part = &mut self.wall;
-            part.find_walls(world, &self.lookup);
+            self.wall.find_walls(world, &self.lookup);
             lap.charge(&mut self.times.walls_s);
         }
         let nsph = self.touch.len();
