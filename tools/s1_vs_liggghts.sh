@@ -2,7 +2,8 @@
 # Scenes S1 (cases/settle.dem, 20 000 steps), S1d (cases/settle_dense.dem, 2 000 steps) and S2
 # (cases/scale.dem, 100 000 spheres, 2 000 steps) side by side with LIGGGHTS 3.8, alternated in
 # one session: LIGGGHTS on 1 process, dem on 1 thread, LIGGGHTS on 2 processes (mpirun), dem on
-# 2 threads, PASSES times (docs/performance.md quotes the ratios of each pass). Needs `liggghts`, `mpirun` and numpy (for gen_lattice.py):
+# 2 threads, PASSES times (docs/performance.md quotes the ratios of each pass); at the end, the
+# median ratio of each scene over the passes. Needs `liggghts`, `mpirun` and numpy (for gen_lattice.py):
 #   apt-get install liggghts openmpi-bin; pip install numpy
 # Usage: tools/s1_vs_liggghts.sh [PASSES] [SCENES]   (SCENES: "s1 s1d", the default, or any of
 # s1, s1d, s2)
@@ -16,6 +17,7 @@ dem=${DEM:-$root/target/release/dem}
 ref=${REF:-$root/../shared/reference/liggghts}
 work=${WORK:-$(mktemp -d)}
 cd "$work"
+rm -f ratios.txt
 cp "$ref"/in.settle.liggghts "$ref"/gen_lattice.py .
 [ -f s1_init.data ] || python3 -c "import gen_lattice as g; g.make('s1_init', 20000, 0.06, 0.06, 0.3)" >/dev/null
 [ -f s1d_init.data ] || gunzip -c "$ref"/s1d_init.data.gz > s1d_init.data
@@ -45,5 +47,20 @@ for p in $(seq "$passes"); do
          "LIGGGHTS np2 ${l2s} s, dem t2 ${d2s} s (peak RSS $(rss t_d2.txt) kB);" \
          "dem/LIGGGHTS $(python3 -c "print(round($l1s/$d1s,2))")x on 1 core, $(python3 -c "print(round($l2s/$d2s,2))")x on 2;" \
          "dem final KE $ke1 / $ke2 J, $c1 / $c2 contacts"
+    # Each pass's ratios, for the medians at the end.
+    echo "$scene $(python3 -c "print($l1s/$d1s, $l2s/$d2s)")" >> ratios.txt
   done
 done
+# The median ratio of each scene over the passes (this host's drift moves single passes by
+# ±15 %; the median of several is the figure to quote).
+python3 - <<'PY'
+import statistics
+rows = {}
+for line in open("ratios.txt"):
+    scene, r1, r2 = line.split()
+    rows.setdefault(scene, []).append((float(r1), float(r2)))
+for scene, rs in rows.items():
+    m1 = statistics.median(r[0] for r in rs)
+    m2 = statistics.median(r[1] for r in rs)
+    print(f"median over {len(rs)} passes, {scene}: dem/LIGGGHTS {m1:.2f}x on 1 core, {m2:.2f}x on 2")
+PY
