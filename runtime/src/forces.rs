@@ -1433,6 +1433,19 @@ unsafe fn chunk(
     let ns = law.state_columns();
     let base = c * CHUNK;
     let len = CHUNK.min(n - base);
+    // Last step's keys and state of this chunk's place, which the merge and the state
+    // carry below read after the gathers: asked for now, they arrive meanwhile. *Why:* the
+    // copy of a settled chunk's state from last step's columns was 4.6 % of a dense bed's
+    // samples (`perf`), waiting on lines the hardware prefetcher does not foresee (short
+    // runs in several columns among the particles' random reads).
+    if prev.state_columns() == ns && !prev.is_empty() {
+        let lo = base.min(prev.len());
+        let hi = (base + len).min(prev.len());
+        prefetch(&prev.keys[lo..hi]);
+        for sc in 0..ns {
+            prefetch(&prev.state_column(sc)[lo..hi]);
+        }
+    }
     let nsph = found.touch.len();
     let npairs = nsph + found.xpairs.len();
     let mut xcursor = 0;
@@ -2025,6 +2038,29 @@ fn partition_near(keys: &[u64], guess: usize, key: u64) -> usize {
         }
     }
     lo
+}
+
+/// Asks the CPU to bring the cache lines of `s` into L1, without waiting for them.
+#[inline(always)]
+fn prefetch<T>(s: &[T]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let bytes = std::mem::size_of_val(s);
+        let p = s.as_ptr() as *const i8;
+        // Line k of those `s` spans starts `64 k - lead` bytes into `s` (k ≥ 1), inside it.
+        let lead = p as usize % 64;
+        for k in 0..(lead + bytes).div_ceil(64) {
+            // SAFETY: a prefetch has no effect on memory; the address lies inside `s`.
+            unsafe {
+                std::arch::x86_64::_mm_prefetch(
+                    p.add((64 * k).saturating_sub(lead)),
+                    std::arch::x86_64::_MM_HINT_T0,
+                )
+            };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = s;
 }
 
 /// Writes `v` at row `o` of three columns.
