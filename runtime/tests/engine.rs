@@ -307,6 +307,50 @@ fn step_n_has_the_bits_of_single_steps() {
     assert_same_bits(&state_of(&a), &state_of(&b), "step_n(0)");
 }
 
+/// The contacts are taken in the order of their pair (i, j), whatever list found them, and
+/// the wall contacts in the order of their sphere: so when and how often the neighbour list
+/// is rebuilt, and how many candidates it holds, changes no bit of a settling bed with
+/// walls. A skin of 0.02 mm (a build every few steps) and one of 2 mm (candidates two
+/// diameters apart) against the default half radius; the bed must be in contact and the
+/// small skin must rebuild far more often, or the test shows nothing.
+#[test]
+fn a_bed_has_the_same_bits_for_any_neighbour_skin() {
+    let sc = settle_scene(300);
+    let with_skin = |skin: Option<f64>| {
+        let mut sim =
+            Simulation::new(&sc, vec![hertz_mindlin(0.5, 0.5)], 1e-5, Path::new(".")).unwrap();
+        if let Some(s) = skin {
+            sim.set_skin(s).unwrap();
+        }
+        sim.step_n(200).unwrap();
+        sim
+    };
+    let base = with_skin(None);
+    assert!(
+        base.stats().contacts > 100,
+        "contacts {}",
+        base.stats().contacts
+    );
+    assert!(
+        base.stats().wall_contacts > 10,
+        "wall contacts {}",
+        base.stats().wall_contacts
+    );
+    for skin in [2e-5, 2e-3] {
+        let other = with_skin(Some(skin));
+        assert_same_bits(
+            &state_of(&base),
+            &state_of(&other),
+            &format!("skin {skin} m"),
+        );
+        assert_eq!(base.stats().contacts, other.stats().contacts);
+        if skin < base.skin() {
+            let (a, b) = (base.neighbor_rebuilds(), other.neighbor_rebuilds());
+            assert!(b >= 10 * a, "rebuilds {a} and {b} (skin {skin} m)");
+        }
+    }
+}
+
 #[test]
 fn same_result_with_one_and_two_threads() {
     // Bitwise: forces are summed in contact order and kernels run on fixed chunks.
