@@ -1438,7 +1438,9 @@ unsafe fn chunk(
     // copy of a settled chunk's state from last step's columns was 4.6 % of a dense bed's
     // samples (`perf`), waiting on lines the hardware prefetcher does not foresee (short
     // runs in several columns among the particles' random reads).
-    if prev.state_columns() == ns && !prev.is_empty() {
+    // Whether last step's set can give this chunk its state (else the law's initial one).
+    let carry = prev.state_columns() == ns && !prev.is_empty();
+    if carry {
         let lo = base.min(prev.len());
         let hi = (base + len).min(prev.len());
         prefetch(&prev.keys[lo..hi]);
@@ -1721,7 +1723,6 @@ unsafe fn chunk(
     // The state: carried by key from the last committed set, else the law's initial one.
     // SAFETY: this chunk's keys, written above.
     let my_keys = unsafe { std::slice::from_raw_parts(keys.ptr().add(base), len) };
-    let carry = prev.state_columns() == ns && !prev.is_empty();
     // First where each contact's state comes from (a merge of two sorted key lists), then
     // the copy column by column: the merge's branches stay out of the copy, and each state
     // column is read and written as one stream.
@@ -2050,7 +2051,8 @@ fn prefetch<T>(s: &[T]) {
         // Line k of those `s` spans starts `64 k - lead` bytes into `s` (k ≥ 1), inside it.
         let lead = p as usize % 64;
         for k in 0..(lead + bytes).div_ceil(64) {
-            // SAFETY: a prefetch has no effect on memory; the address lies inside `s`.
+            // SAFETY: a prefetch has no effect on memory; the address lies inside `s` (at
+            // its start when it is empty).
             unsafe {
                 std::arch::x86_64::_mm_prefetch(
                     p.add((64 * k).saturating_sub(lead)),
