@@ -765,13 +765,7 @@ impl Forces {
                 if let (false, true, Some(rs2)) = (periodic, all_interact, single_rs2) {
                     // The usual scene (one radius, one material, no periodic axis): the test
                     // alone, with nothing else decided per pair.
-                    let pos = &sph.pos[..];
-                    for (q, &(i, j)) in pairs[lo..hi].iter().enumerate() {
-                        let touching = (pos[i as usize] - pos[j as usize]).norm2() < rs2;
-                        out[m] = (lo + q) as u32;
-                        m += touching as usize;
-                    }
-                    kept.n = m;
+                    kept.n = touching_pairs(&sph.pos, &pairs[lo..hi], lo as u32, rs2, out);
                     return;
                 }
                 for (q, &(i, j)) in pairs[lo..hi].iter().enumerate() {
@@ -2065,6 +2059,120 @@ fn prefetch<T>(s: &[T]) {
     let _ = s;
 }
 
+/// The overlap test of equal spheres (`|x_i − x_j|² < rs2`) over `pairs`, the `base`-th
+/// pair of the list onwards: the list indices of the touching ones into `out` (one entry per
+/// pair at least), their number returned. Four pairs at a time where the CPU has AVX: each
+/// centre one masked load, the four squared distances summed in [`Vec3::norm2`]'s order,
+/// so the same bits as the scalar loop. *Why:* the scalar loop (two bounds checks, the
+/// components one or two at a time) was 12–14 % of a dense bed's samples (`perf`, S1 and S1d).
+fn touching_pairs(
+    pos: &[Vec3],
+    pairs: &[(u32, u32)],
+    base: u32,
+    rs2: f64,
+    out: &mut [u32],
+) -> usize {
+    assert!(out.len() >= pairs.len());
+    #[cfg(target_arch = "x86_64")]
+    {
+        // The unchecked loads below need every index inside `pos` (the list is built for the
+        // current spheres; checked here once per block, cheaply).
+        let top = pairs.iter().fold(0u32, |t, &(i, j)| t.max(i).max(j));
+        if crate::lanes::simd() != crate::lanes::Simd::Baseline && (top as usize) < pos.len() {
+            // SAFETY: the CPU has AVX (`simd`); every index is below `pos.len()` and `out`
+            // has an entry per pair (asserted).
+            return unsafe { touching_pairs_avx(pos, pairs, base, rs2, out) };
+        }
+    }
+    touching_pairs_scalar(pos, pairs, base, rs2, out)
+}
+
+/// The portable loop of [`touching_pairs`]; `out` has an entry per pair.
+fn touching_pairs_scalar(
+    pos: &[Vec3],
+    pairs: &[(u32, u32)],
+    base: u32,
+    rs2: f64,
+    out: &mut [u32],
+) -> usize {
+    let mut m = 0;
+    for (q, &(i, j)) in pairs.iter().enumerate() {
+        let touching = (pos[i as usize] - pos[j as usize]).norm2() < rs2;
+        // Branch-free compaction: about half the pairs touch, unpredictably.
+        out[m] = base + q as u32;
+        m += touching as usize;
+    }
+    m
+}
+
+/// [`touching_pairs`] with AVX, four pairs at a time, then the rest as the scalar loop.
+///
+/// # Safety
+/// The CPU must support AVX; every index of `pairs` is below `pos.len()`; `out` has an
+/// entry per pair.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn touching_pairs_avx(
+    pos: &[Vec3],
+    pairs: &[(u32, u32)],
+    base: u32,
+    rs2: f64,
+    out: &mut [u32],
+) -> usize {
+    use std::arch::x86_64::*;
+    // The set lanes of each 4-bit mask, packed to the front.
+    const PACK: [[u32; 4]; 16] = {
+        let mut t = [[0u32; 4]; 16];
+        let mut mask = 0;
+        while mask < 16 {
+            let (mut k, mut lane) = (0, 0);
+            while lane < 4 {
+                if mask & (1 << lane) != 0 {
+                    t[mask][k] = lane as u32;
+                    k += 1;
+                }
+                lane += 1;
+            }
+            mask += 1;
+        }
+        t
+    };
+    let n = pairs.len();
+    let p = pos.as_ptr() as *const f64;
+    let op = out.as_mut_ptr();
+    // x, y, z of a centre, the fourth lane zero (never read from memory).
+    let xyz = _mm256_set_epi64x(0, -1, -1, -1);
+    let limit = _mm256_set1_pd(rs2);
+    let (mut m, mut q) = (0usize, 0usize);
+    while q + 4 <= n {
+        // SAFETY (the loads): i, j < pos.len(), so the three doubles of each centre lie in
+        // `pos`; the masked-off lane is not accessed.
+        let d2 = |k: usize| {
+            let (i, j) = *pairs.get_unchecked(q + k);
+            let a = _mm256_maskload_pd(p.add(3 * i as usize), xyz);
+            let b = _mm256_maskload_pd(p.add(3 * j as usize), xyz);
+            let d = _mm256_sub_pd(a, b);
+            _mm256_mul_pd(d, d)
+        };
+        let (d0, d1, d2_, d3) = (d2(0), d2(1), d2(2), d2(3));
+        // [x²+y² of 0, of 1, z² of 0, of 1] and the same of 2 and 3; then (x²+y²)+z², the
+        // order of `norm2` (the zero lane adds exactly nothing).
+        let s01 = _mm256_hadd_pd(d0, d1);
+        let s23 = _mm256_hadd_pd(d2_, d3);
+        let xy = _mm256_permute2f128_pd(s01, s23, 0x20);
+        let z = _mm256_permute2f128_pd(s01, s23, 0x31);
+        let n2 = _mm256_add_pd(xy, z);
+        let mask = _mm256_movemask_pd(_mm256_cmp_pd(n2, limit, _CMP_LT_OQ)) as usize;
+        // The touching pairs' indices, packed, stored as four (m ≤ q, so m + 4 ≤ n).
+        let lanes = _mm_loadu_si128(PACK[mask].as_ptr() as *const __m128i);
+        let idx = _mm_add_epi32(lanes, _mm_set1_epi32((base as usize + q) as i32));
+        _mm_storeu_si128(op.add(m) as *mut __m128i, idx);
+        m += mask.count_ones() as usize;
+        q += 4;
+    }
+    m + touching_pairs_scalar(pos, &pairs[q..], base + q as u32, rs2, &mut out[m..])
+}
+
 /// Writes `v` at row `o` of three columns.
 #[inline(always)]
 fn put3(c: &mut [&mut [f64]; 3], o: usize, v: Vec3) {
@@ -2841,6 +2949,64 @@ mod tests {
             }
             assert_eq!(m.to_bits(), ma.to_bits());
         }
+    }
+
+    /// The overlap test four pairs at a time (AVX, where the CPU has it) keeps the pairs
+    /// of the scalar loop: random centres, pairs with the last centre, a distance exactly at
+    /// the limit (not touching), a NaN centre (never touching), and lists of every length
+    /// modulo four.
+    #[test]
+    fn touching_pairs_matches_the_scalar_loop() {
+        let mut rng = Rng::new(13);
+        let n = 200;
+        let mut pos: Vec<Vec3> = (0..n)
+            .map(|_| {
+                Vec3::new(
+                    rng.uniform(0.0, 0.01),
+                    rng.uniform(0.0, 0.01),
+                    rng.uniform(0.0, 0.01),
+                )
+            })
+            .collect();
+        // Powers of two, so that pair (0, 1) is exactly at the limit, 2⁻⁸ m apart along x.
+        let r = 1.0 / 256.0;
+        let rs2 = r * r;
+        pos[0] = Vec3::new(2.0 * r, r, 0.5 * r);
+        pos[1] = pos[0] + Vec3::new(r, 0.0, 0.0);
+        assert_eq!((pos[0] - pos[1]).norm2(), rs2);
+        pos[7] = Vec3::new(f64::NAN, 0.0, 0.0);
+        let mut pairs: Vec<(u32, u32)> = vec![(0, 1), (6, 7), (7, 9)];
+        for i in 0..n as u32 {
+            for j in i + 1..n as u32 {
+                if rng.uniform(0.0, 1.0) < 0.05 || j == n as u32 - 1 {
+                    pairs.push((i, j));
+                }
+            }
+        }
+        let touching = pairs
+            .iter()
+            .filter(|&&(i, j)| (pos[i as usize] - pos[j as usize]).norm2() < rs2)
+            .count();
+        assert!(
+            touching > 100 && touching < pairs.len() - 100,
+            "{touching} of {}",
+            pairs.len()
+        );
+        for len in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, pairs.len() - 1, pairs.len()] {
+            let p = &pairs[pairs.len() - len..];
+            let (mut a, mut b) = (vec![0; len], vec![0; len]);
+            let na = touching_pairs(&pos, p, 40, rs2, &mut a);
+            let nb = touching_pairs_scalar(&pos, p, 40, rs2, &mut b);
+            assert_eq!(a[..na], b[..nb], "{len} pairs");
+        }
+        let mut all = vec![0; pairs.len()];
+        let m = touching_pairs(&pos, &pairs, 0, rs2, &mut all);
+        assert_eq!(m, touching);
+        assert!(!all[..m].contains(&0) && !all[..m].contains(&1) && !all[..m].contains(&2));
+        // An index past the centres takes the checked loop, which panics, as before.
+        let bad = [(0u32, n as u32)];
+        let r = std::panic::catch_unwind(|| touching_pairs(&pos, &bad, 0, rs2, &mut [0]));
+        assert!(r.is_err());
     }
 
     /// The search outwards from a guess finds what `partition_point` finds, for every guess
