@@ -322,6 +322,8 @@ pub struct Simulation {
     /// neighbour-list build and sphere count `single_radius_build` (radii, owners and masses
     /// change only when particles are added or removed).
     single_radius: Option<f64>,
+    /// The one radius of the collision spheres when every one stands for an exact surface.
+    exact_radius: Option<f64>,
     plain_spheres: bool,
     /// Every collision sphere its own particle, centred on it (plain spheres, or exact
     /// bodies with their one bounding sphere): the spheres follow the centres only.
@@ -562,6 +564,7 @@ impl Simulation {
             outputs: None,
             walls_version: 0,
             single_radius: None,
+            exact_radius: None,
             plain_spheres: false,
             centred_spheres: false,
             reduced_mass: None,
@@ -928,6 +931,13 @@ impl Simulation {
         let same = r.is_some_and(|r| s.radius.iter().all(|&x| x == r));
         let exact = self.shapes.iter().any(|sh| sh.has_surface());
         self.single_radius = r.filter(|_| same && !exact && on);
+        let shapes = &self.shapes;
+        let all_exact = s.owner.iter().all(|&o| {
+            (self.particles.shape.get(o as usize))
+                .and_then(|&k| shapes.get(k as usize))
+                .is_some_and(|sh| sh.has_surface())
+        });
+        self.exact_radius = r.filter(|_| same && all_exact && on);
         self.centred_spheres = on
             && s.len() == self.particles.len()
             && s.owner.iter().enumerate().all(|(k, &o)| o as usize == k)
@@ -952,9 +962,9 @@ impl Simulation {
         self.single_radius_build = Some(now);
     }
 
-    /// Turns the uniform-scene fast paths (single radius, plain spheres, one reduced mass)
-    /// off (or on again), to measure them against the general path or to check that both
-    /// give the same bits.
+    /// Turns the uniform-scene fast paths (single radius, single exact radius, plain spheres,
+    /// one reduced mass) off (or on again), to measure them against the general path or to
+    /// check that both give the same bits.
     pub fn set_uniform_paths(&mut self, on: bool) {
         self.single_radius_allowed = on;
         self.single_radius_build = None;
@@ -1098,6 +1108,7 @@ impl Simulation {
             single_radius: self.single_radius,
             plain: self.plain_spheres,
             reduced_mass: self.reduced_mass,
+            exact_radius: self.exact_radius,
         };
         let sums = crate::forces::Sums {
             force: &mut p.force,

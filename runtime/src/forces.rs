@@ -229,6 +229,10 @@ pub struct World<'a> {
     /// The reduced mass of every pair of particles, when they all have the same mass (the
     /// same arithmetic on the same values as per contact, so the same bits).
     pub reduced_mass: Option<f64>,
+    /// The radius of every collision sphere, when they all have the same and every one
+    /// stands for an exact surface (a bed of one grain shape): the overlap pass is then the
+    /// distance test alone, four pairs at a time (the same bits).
+    pub exact_radius: Option<f64>,
 }
 
 /// Where the sums go.
@@ -819,6 +823,8 @@ impl Forces {
             self.lookup_build = Some(world.nlist.builds);
         }
         let exact = &self.exact_sphere;
+        // `pair_touch`'s (r_i + r_j)² of a scene of exact bodies of one bounding radius.
+        let single_rs2 = world.exact_radius.map(|r| (r + r) * (r + r));
         self.blocks
             .par_iter_mut()
             .zip(self.xblocks.par_iter_mut())
@@ -828,6 +834,13 @@ impl Forces {
                 let hi = (lo + PAIR_BLOCK).min(pairs.len());
                 let (kept, xkept) = (out, xout);
                 let (out, xout) = (kept.reset(hi - lo), xkept.reset(hi - lo));
+                if let (false, true, Some(rs2)) = (periodic, all_interact, single_rs2) {
+                    // Exact bodies alone, of one bounding radius (a bed of one grain shape):
+                    // every touching pair is a candidate, found four at a time.
+                    kept.n = 0;
+                    xkept.n = touching_pairs(&sph.pos, &pairs[lo..hi], lo as u32, rs2, xout);
+                    return;
+                }
                 let (mut m, mut mx) = (0, 0);
                 for (q, &(i, j)) in pairs[lo..hi].iter().enumerate() {
                     let (i, j) = (i as usize, j as usize);

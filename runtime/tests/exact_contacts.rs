@@ -477,12 +477,13 @@ fn elastic_ellipsoids_conserve_energy() {
 /// Final positions, velocities, orientations and angular velocities (bits), the pairs the skip
 /// left out, and the contacts summed over the steps, for `count` bodies of each of `shapes`
 /// settling under gravity with friction in a closed box for `steps` steps, with or without
-/// the skip.
-fn settle_with_skip(
+/// the skip, and with the uniform-scene fast paths on (`fast`) or off.
+fn settle_with(
     shapes: Vec<ShapeKind>,
     count: u64,
     steps: usize,
     skip: bool,
+    fast: bool,
 ) -> (Vec<u64>, u64, usize) {
     let young = 1e7;
     let mut sc = scene_of(shapes, young, 0.006);
@@ -497,6 +498,7 @@ fn settle_with_skip(
     )
     .expect("simulation");
     sim.set_separation_skip(skip);
+    sim.set_uniform_paths(fast);
     let mut contacts = 0;
     for _ in 0..steps {
         sim.step().expect("step");
@@ -513,6 +515,32 @@ fn settle_with_skip(
         .map(f64::to_bits)
         .collect();
     (bits, sim.skipped_pairs(), contacts)
+}
+
+/// [`settle_with`] on the fast paths.
+fn settle_with_skip(
+    shapes: Vec<ShapeKind>,
+    count: u64,
+    steps: usize,
+    skip: bool,
+) -> (Vec<u64>, u64, usize) {
+    settle_with(shapes, count, steps, skip, true)
+}
+
+/// A bed of one grain shape (every collision sphere an ellipsoid's bounding sphere, all of
+/// one radius) finds its candidate pairs by the distance test alone, four at a time: it
+/// gives the bits of the general overlap pass over 20 000 steps of 7 prolate ellipsoids
+/// settling with friction.
+#[test]
+fn one_grain_shape_takes_the_general_paths_bits() {
+    let shapes = || vec![ellipsoid(2e-3, 1e-3, 1e-3)];
+    let (fast, _, contacts) = settle_with(shapes(), 7, 20_000, true, true);
+    let (general, _, _) = settle_with(shapes(), 7, 20_000, true, false);
+    assert!(
+        contacts > 1000,
+        "too few contacts to test anything: {contacts}"
+    );
+    assert!(fast == general, "the fast overlap pass changed the result");
 }
 
 /// The skip of candidate pairs known to be apart (`exact::Travel`: apart along a direction by
