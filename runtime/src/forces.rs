@@ -453,19 +453,48 @@ impl Forces {
                 (&mut times.walls_s, own_walls),
             );
             // No exact bodies: this only empties the exact candidates.
-            self.find_exact_pairs(world);
+            self.find_exact_pairs(world, &[]);
             lap.restart();
+        } else if world.exact.is_some() && rayon::current_num_threads() > 1 {
+            self.find_pairs(world);
+            lap.charge(&mut self.times.pairs_s);
+            // The exact bodies' walls read the positions, orientations and lookups, nothing
+            // the exact pair phase writes: the two run side by side. *Why:* a box's planes
+            // are a few hundred candidates, a serial pass during which the second thread
+            // waited (a tenth of a two-thread step of settling ellipsoids).
+            let mut part = std::mem::take(&mut self.wall);
+            let lookup = std::mem::take(&mut self.lookup);
+            let (own_exact, own_walls) = rayon::join(
+                || {
+                    let t = std::time::Instant::now();
+                    self.find_exact_pairs(world, &lookup);
+                    t.elapsed().as_secs_f64()
+                },
+                || {
+                    let t = std::time::Instant::now();
+                    part.find_walls(world, &lookup);
+                    t.elapsed().as_secs_f64()
+                },
+            );
+            (self.wall, self.lookup) = (part, lookup);
+            let times = &mut self.times;
+            lap.charge_split(
+                (&mut times.exact_s, own_exact),
+                (&mut times.walls_s, own_walls),
+            );
         } else {
             self.find_pairs(world);
             lap.charge(&mut self.times.pairs_s);
-            self.find_exact_pairs(world);
+            let lookup = std::mem::take(&mut self.lookup);
+            self.find_exact_pairs(world, &lookup);
             // A scene with no exact bodies has no such phase (zero, not a few clock reads).
             if world.exact.is_some() {
                 lap.charge(&mut self.times.exact_s);
             } else {
                 lap.restart();
             }
-            self.wall.find_walls(world, &self.lookup);
+            self.wall.find_walls(world, &lookup);
+            self.lookup = lookup;
             lap.charge(&mut self.times.walls_s);
         }
         let nsph = self.touch.len();
@@ -876,8 +905,9 @@ impl Forces {
     }
 
     /// The exact narrow phase of the candidates in `xcand` (see [`crate::exact`]), in list
-    /// order, warm-started from the last evaluation's directions.
-    fn find_exact_pairs(&mut self, world: &World) {
+    /// order, warm-started from the last evaluation's directions; `look` holds the lookups the
+    /// overlap pass gathered.
+    fn find_exact_pairs(&mut self, world: &World, look: &[crate::exact::Lookup]) {
         self.xstart.clear();
         let Some(ex) = &world.exact else {
             self.xcand.clear();
@@ -898,8 +928,6 @@ impl Forces {
         let (b, table, nmat) = (&world.bodies, world.table, world.nmat);
         // One material: every pair's properties, without two lookups per pair.
         let one_material = (nmat == 1).then(|| table.first().copied().flatten());
-        // Gathered by the overlap pass of this evaluation.
-        let look = &self.lookup;
         let travel = &self.travel;
         // Only the contacts are collected (in candidate order): most candidates are apart,
         // and a slot per candidate would copy a contact record's worth of bytes for each.
