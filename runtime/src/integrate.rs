@@ -264,13 +264,13 @@ pub fn kick_drift_centred(
 ) -> (bool, bool) {
     let sph = s
         .pos
-        .par_chunks_mut(MIN_LEN)
-        .zip(s.reference.par_chunks(MIN_LEN));
+        .par_chunks_mut(CENTRED_LEN)
+        .zip(s.reference.par_chunks(CENTRED_LEN));
     let (limit2, lo, hi) = (s.limit2, s.lo, s.hi);
     let uniform = s
         .uniform
         .map(|(m, i)| (m, i, symmetry_axis(i).map_or(Top::General, Top::Symmetric)));
-    blocks(p)
+    blocks_of(p, CENTRED_LEN)
         .zip(sph)
         .map(|(b, (sp, r))| {
             let x = kick_drift_block(b, gravity, (h, dt, pre), uniform);
@@ -688,28 +688,30 @@ type Block<'a> = (
 /// the caller (a zip of ten per-element iterators does not optimise as well). Forces and
 /// torques are writable, for [`kick_drift_plain`] to clear them.
 fn blocks(p: &mut Particles) -> impl IndexedParallelIterator<Item = Block<'_>> {
+    blocks_of(p, MIN_LEN)
+}
+
+/// [`blocks`] of `len` particles.
+fn blocks_of(p: &mut Particles, len: usize) -> impl IndexedParallelIterator<Item = Block<'_>> {
     let kin = p
         .pos
-        .par_chunks_mut(MIN_LEN)
-        .zip(p.vel.par_chunks_mut(MIN_LEN))
-        .zip(
-            p.force
-                .par_chunks_mut(MIN_LEN)
-                .zip(p.mass.par_chunks(MIN_LEN)),
-        );
+        .par_chunks_mut(len)
+        .zip(p.vel.par_chunks_mut(len))
+        .zip(p.force.par_chunks_mut(len).zip(p.mass.par_chunks(len)));
     let rot = p
         .quat
-        .par_chunks_mut(MIN_LEN)
-        .zip(p.omega.par_chunks_mut(MIN_LEN))
-        .zip(p.angmom.par_chunks_mut(MIN_LEN))
-        .zip(p.torque.par_chunks_mut(MIN_LEN))
-        .zip(
-            p.inertia
-                .par_chunks(MIN_LEN)
-                .zip(p.isotropic.par_chunks(MIN_LEN)),
-        );
+        .par_chunks_mut(len)
+        .zip(p.omega.par_chunks_mut(len))
+        .zip(p.angmom.par_chunks_mut(len))
+        .zip(p.torque.par_chunks_mut(len))
+        .zip(p.inertia.par_chunks(len).zip(p.isotropic.par_chunks(len)));
     kin.zip(rot)
 }
+
+/// Particles per parallel block of [`kick_drift_centred`]: an anisotropic body costs about
+/// 36 ns here, so a block is some 9 µs of work, and 5 000 bodies are twenty blocks (in
+/// blocks of [`MIN_LEN`] they were five, three on one thread and two on the other).
+const CENTRED_LEN: usize = 256;
 
 /// The collision spheres of plain sphere particles (sphere k is particle k, centred on it),
 /// kept up to date by [`kick_drift_plain`], and what it checks on the way.
