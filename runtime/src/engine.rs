@@ -932,11 +932,12 @@ impl Simulation {
         let exact = self.shapes.iter().any(|sh| sh.has_surface());
         self.single_radius = r.filter(|_| same && !exact && on);
         let shapes = &self.shapes;
-        let all_exact = s.owner.iter().all(|&o| {
-            (self.particles.shape.get(o as usize))
-                .and_then(|&k| shapes.get(k as usize))
-                .is_some_and(|sh| sh.has_surface())
-        });
+        let all_exact = exact
+            && s.owner.iter().all(|&o| {
+                (self.particles.shape.get(o as usize))
+                    .and_then(|&k| shapes.get(k as usize))
+                    .is_some_and(|sh| sh.has_surface())
+            });
         self.exact_radius = r.filter(|_| same && all_exact && on);
         self.centred_spheres = on
             && s.len() == self.particles.len()
