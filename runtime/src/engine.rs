@@ -931,13 +931,9 @@ impl Simulation {
         let same = r.is_some_and(|r| s.radius.iter().all(|&x| x == r));
         let exact = self.shapes.iter().any(|sh| sh.has_surface());
         self.single_radius = r.filter(|_| same && !exact && on);
-        let shapes = &self.shapes;
-        let all_exact = exact
-            && s.owner.iter().all(|&o| {
-                (self.particles.shape.get(o as usize))
-                    .and_then(|&k| shapes.get(k as usize))
-                    .is_some_and(|sh| sh.has_surface())
-            });
+        let p = &self.particles;
+        let all_exact = crate::exact::Exact::new(&self.shapes, &p.shape, &p.quat)
+            .is_some_and(|e| (0..s.len()).all(|k| e.is_exact(s, k)));
         self.exact_radius = r.filter(|_| same && all_exact && on);
         self.centred_spheres = on
             && s.len() == self.particles.len()

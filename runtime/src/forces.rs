@@ -434,18 +434,8 @@ impl Forces {
             // during which the second thread waited. The span is shared between the two
             // phases in proportion to each one's own time.
             let mut part = std::mem::take(&mut self.wall);
-            let (own_pairs, own_walls) = rayon::join(
-                || {
-                    let t = std::time::Instant::now();
-                    self.find_pairs(world);
-                    t.elapsed().as_secs_f64()
-                },
-                || {
-                    let t = std::time::Instant::now();
-                    part.find_walls(world, &[]);
-                    t.elapsed().as_secs_f64()
-                },
-            );
+            let (own_pairs, own_walls) =
+                timed_join(|| self.find_pairs(world), || part.find_walls(world, &[]));
             self.wall = part;
             let times = &mut self.times;
             lap.charge_split(
@@ -464,17 +454,9 @@ impl Forces {
             // waited (a tenth of a two-thread step of settling ellipsoids).
             let mut part = std::mem::take(&mut self.wall);
             let lookup = std::mem::take(&mut self.lookup);
-            let (own_exact, own_walls) = rayon::join(
-                || {
-                    let t = std::time::Instant::now();
-                    self.find_exact_pairs(world, &lookup);
-                    t.elapsed().as_secs_f64()
-                },
-                || {
-                    let t = std::time::Instant::now();
-                    part.find_walls(world, &lookup);
-                    t.elapsed().as_secs_f64()
-                },
+            let (own_exact, own_walls) = timed_join(
+                || self.find_exact_pairs(world, &lookup),
+                || part.find_walls(world, &lookup),
             );
             (self.wall, self.lookup) = (part, lookup);
             let times = &mut self.times;
@@ -2074,6 +2056,17 @@ fn partition_near(keys: &[u64], guess: usize, key: u64) -> usize {
         }
     }
     lo
+}
+
+/// `a` and `b` under one `rayon::join`, with the seconds each one took itself (for
+/// `Lap::charge_split`).
+fn timed_join(a: impl FnOnce() + Send, b: impl FnOnce() + Send) -> (f64, f64) {
+    fn timed(f: impl FnOnce()) -> f64 {
+        let t = std::time::Instant::now();
+        f();
+        t.elapsed().as_secs_f64()
+    }
+    rayon::join(|| timed(a), || timed(b))
 }
 
 /// Asks the CPU to bring the cache lines of `s` into L1, without waiting for them.
