@@ -70,7 +70,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (g, h, dt) = (Vec3::new(0.0, 0.0, -9.81), 5e-6, 1e-5);
     let (lo, hi) = (Vec3::new(-1.0, -1.0, -1.0), Vec3::new(1.0, 1.0, 1.0));
     let limit2 = 1e-6;
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+    let threads = std::env::var("THREADS")
+        .ok()
+        .and_then(|t| t.parse().ok())
+        .unwrap_or(1);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
     pool.install(|| {
         // Plain spheres: the fused drift against the scalar loop.
         let (mut a, mut b) = (bodies(spheres, true, Vec3::ZERO), bodies(spheres, true, Vec3::ZERO));

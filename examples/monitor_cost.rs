@@ -4,7 +4,7 @@
 //! (`monitor::CHECK_EVERY`); the overlap check every step reads one number the force pass
 //! already keeps. Prints the mean step time, the mean full-check time and the share.
 //!
-//! `cargo run --release --example monitor_cost`
+//! `cargo run --release --example monitor_cost [THREADS]`
 
 use dem_compiler::kernels::{assemble, LawEngine, Specialise};
 use dem_compiler::{check_source, Options};
@@ -27,7 +27,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     };
     let laws = assemble(&scene, &checked.laws, LawEngine::Jit, Specialise::PerPair)?.laws;
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+    let threads = std::env::args()
+        .nth(1)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(1);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
     pool.install(|| -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
         let mut sim = dem_runtime::Simulation::new(&scene, laws, dt, Path::new(""))?;
         let steps = 500;
@@ -36,19 +42,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             sim.step()?;
         }
         let step = t.elapsed().as_secs_f64() / steps as f64;
-        // The full check's work, as `Simulation::monitor` does it.
+        // The full check's work: `mechanical_energy` is the same pass as the finiteness
+        // test (`Simulation::scan_state`).
         let reps = 500;
         let t = Instant::now();
         let mut sink = 0.0;
         for _ in 0..reps {
-            let p = sim.particles();
-            let finite = (0..p.len())
-                .all(|i| p.pos[i].is_finite() && p.vel[i].is_finite() && p.omega[i].is_finite());
-            sink += sim.mechanical_energy() + finite as u8 as f64;
+            sink += sim.mechanical_energy();
         }
         let check = t.elapsed().as_secs_f64() / reps as f64;
         println!(
-            "S1d, 1 thread: step {:.3} ms, full check {:.1} µs every {} steps: {:.3} % of a step ({sink:.3e})",
+            "S1d, {threads} thread(s): step {:.3} ms, full check {:.1} µs every {} steps: {:.3} % of a step ({sink:.3e})",
             step * 1e3,
             check * 1e6,
             dem_runtime::monitor::CHECK_EVERY,

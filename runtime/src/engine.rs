@@ -150,6 +150,10 @@ pub struct LostParticle {
 /// Lost particles whose details are kept (all are counted).
 pub const MAX_LOST_RECORDS: usize = 1000;
 
+/// Particles per block of the state scan ([`Simulation::mechanical_energy`]): fixed, so that
+/// the energy's sum has one order whatever the number of threads.
+pub const SCAN_BLOCK: usize = 4096;
+
 /// An output of the schedule during a run, with where it stands.
 #[derive(Debug, Clone)]
 struct OutputSlot {
@@ -1916,8 +1920,17 @@ impl Simulation {
     }
 
     /// Kinetic, rotational and potential energy, the last above the domain's lowest corner
-    /// along gravity (so it is never negative in a closed domain), J.
+    /// along gravity (so it is never negative in a closed domain), J. Summed in blocks of
+    /// [`SCAN_BLOCK`] particles, the blocks in order: the same value on any number of threads.
     pub fn mechanical_energy(&self) -> f64 {
+        self.scan_state().1
+    }
+
+    /// The first particle with a non-finite position, velocity or angular velocity, and the
+    /// mechanical energy ([`Simulation::mechanical_energy`]): one parallel pass for both.
+    /// *Why one pass:* the monitors' full check runs every [`crate::monitor::CHECK_EVERY`]
+    /// steps, and its two serial passes were about 1 % of S1 on two threads.
+    fn scan_state(&self) -> (Option<usize>, f64) {
         let g = self.gravity;
         let (lo, hi) = (self.pbox.min, self.pbox.max);
         let mut floor = f64::INFINITY;
@@ -1930,13 +1943,27 @@ impl Simulation {
             floor = floor.min(-g.dot(c));
         }
         let p = &self.particles;
-        (0..p.len())
-            .map(|i| {
-                0.5 * p.mass[i] * p.vel[i].norm2()
-                    + 0.5 * p.omega[i].dot(p.angmom[i])
-                    + p.mass[i] * (-g.dot(p.pos[i]) - floor)
+        let n = p.len();
+        let blocks: Vec<(Option<usize>, f64)> = (0..n.div_ceil(SCAN_BLOCK))
+            .into_par_iter()
+            .map(|b| {
+                let (mut bad, mut e) = (None, 0.0);
+                for i in b * SCAN_BLOCK..((b + 1) * SCAN_BLOCK).min(n) {
+                    let finite =
+                        p.pos[i].is_finite() && p.vel[i].is_finite() && p.omega[i].is_finite();
+                    if !finite && bad.is_none() {
+                        bad = Some(i);
+                    }
+                    e += 0.5 * p.mass[i] * p.vel[i].norm2()
+                        + 0.5 * p.omega[i].dot(p.angmom[i])
+                        + p.mass[i] * (-g.dot(p.pos[i]) - floor);
+                }
+                (bad, e)
             })
-            .sum()
+            .collect();
+        blocks
+            .iter()
+            .fold((None, 0.0), |(bad, e), &(b, eb)| (bad.or(b), e + eb))
     }
 
     /// Whether the mechanical energy can only fall: no wall moves (a moving wall does work),
@@ -1962,12 +1989,9 @@ impl Simulation {
     ) -> Option<crate::monitor::Instability> {
         use crate::monitor::{Instability, OVERLAP_LIMIT};
         let p = &self.particles;
-        if full {
-            if let Some(i) = (0..p.len()).find(|&i| {
-                !(p.pos[i].is_finite() && p.vel[i].is_finite() && p.omega[i].is_finite())
-            }) {
-                return Some(Instability::NonFinite { particle: p.id[i] });
-            }
+        let (bad, energy) = if full { self.scan_state() } else { (None, 0.0) };
+        if let Some(i) = bad {
+            return Some(Instability::NonFinite { particle: p.id[i] });
         }
         if self.max_ratio_seen > OVERLAP_LIMIT {
             return Some(Instability::Overlap {
@@ -1991,7 +2015,7 @@ impl Simulation {
                 }
             }
         }
-        watch.check(self.mechanical_energy(), p.len())
+        watch.check(energy, p.len())
     }
 
     /// Particles lost so far (left the domain and removed).
