@@ -424,6 +424,39 @@ fn load(case: &Path, set: &[String], tell_dt: bool) -> Result<Loaded, ExitCode> 
     })
 }
 
+/// The command that continues a run from its checkpoint `ckpt`: the same case, the same
+/// `--set` values (the checkpoint is refused for any other scene) and the same output folder
+/// (where the series and records go on), each argument quoted for a POSIX shell.
+fn resume_hint(case: &Path, set: &[String], out: Option<&Path>, ckpt: &str) -> String {
+    let mut words = vec![
+        "dem".to_string(),
+        "run".to_string(),
+        shell_word(&case.display().to_string()),
+    ];
+    for s in set {
+        words.push("--set".into());
+        words.push(shell_word(s));
+    }
+    if let Some(o) = out {
+        words.push("--out".into());
+        words.push(shell_word(&o.display().to_string()));
+    }
+    words.push("--resume".into());
+    words.push(shell_word(ckpt));
+    words.join(" ")
+}
+
+/// `w` as one word of a POSIX shell command: as it is when it has only characters no shell
+/// treats specially, else in single quotes.
+fn shell_word(w: &str) -> String {
+    let plain = |c: char| c.is_ascii_alphanumeric() || "_-./=:,+@%".contains(c);
+    if !w.is_empty() && w.chars().all(plain) {
+        w.to_string()
+    } else {
+        format!("'{}'", w.replace('\'', "'\\''"))
+    }
+}
+
 fn cmd_run(
     case: &Path,
     out: Option<PathBuf>,
@@ -449,6 +482,7 @@ fn cmd_run(
             return ExitCode::from(1);
         }
     };
+    let out_given = out.clone();
     let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
     if let Err(e) = std::fs::create_dir_all(&out_dir) {
         eprintln!(
@@ -579,8 +613,8 @@ fn cmd_run(
             }
             if let Some(c) = &summary.checkpoint {
                 eprintln!(
-                    "checkpoint {c}; continue with: dem run {} --resume {c}",
-                    case.display()
+                    "checkpoint {c}; continue with: {}",
+                    resume_hint(case, set, out_given.as_deref(), c)
                 );
             }
             if summary.status == "interrupted" {
@@ -750,4 +784,29 @@ fn cmd_plan(
         return ExitCode::from(4);
     }
     ExitCode::SUCCESS
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The resume hint is a command a POSIX shell reads back word for word: plain words as
+    /// they are, others in single quotes, a quote inside as `'\''`.
+    #[test]
+    fn the_resume_hint_quotes_what_a_shell_would_split() {
+        assert_eq!(shell_word("count=400"), "count=400");
+        assert_eq!(shell_word("name=two words"), "'name=two words'");
+        assert_eq!(shell_word("it's"), "'it'\\''s'");
+        assert_eq!(shell_word(""), "''");
+        let hint = resume_hint(
+            Path::new("cases/settle.dem"),
+            &["count=400".into(), "dt=5 us".into()],
+            Some(Path::new("/tmp/my run")),
+            "/tmp/my run/restart.ckpt",
+        );
+        assert_eq!(
+            hint,
+            "dem run cases/settle.dem --set count=400 --set 'dt=5 us' --out '/tmp/my run' --resume '/tmp/my run/restart.ckpt'"
+        );
+    }
 }

@@ -66,8 +66,22 @@ fn steps_then_resume_equals_one_run() {
     let two = tmp("two");
     let first = run(&two, &["--steps", "350"]);
     let ckpt = two.join("restart.ckpt");
-    assert!(ckpt.exists() && first.contains("--resume"), "{first}");
     let ck = ckpt.to_string_lossy().into_owned();
+    // The printed command repeats the `--set` values and the output folder (without them
+    // the checkpoint is refused, or the run goes on in another folder).
+    let hint = first
+        .lines()
+        .find_map(|l| l.split_once("continue with: ").map(|(_, c)| c.to_string()))
+        .unwrap_or_default();
+    assert!(ckpt.exists(), "{first}");
+    assert_eq!(
+        hint,
+        format!(
+            "dem run {} --set count=400 --out {} --resume {ck}",
+            case.display(),
+            two.display()
+        )
+    );
     run(&two, &["--steps", "350", "--resume", &ck]);
     assert_eq!(summary(&two)["start_step"], 350);
     // The record (kinetic energy and contacts every 100 steps, full precision) of the split

@@ -2194,7 +2194,7 @@ impl Simulation {
         let mut r = Reader::new(&bytes, path)?;
         if r.u64()? != self.fingerprint {
             return Err(r.error(
-                "it was written for a different scene (case, parameters or --set values differ)",
+                "it was written for a different scene (the case, its parameters or the --set values differ: resume with the command the first run printed)",
             ));
         }
         let dt = r.f64()?;
