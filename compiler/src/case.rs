@@ -908,6 +908,7 @@ impl Ctx {
             let volume = shape.map(|s| shape_volume[s]).unwrap_or(0.0);
             let placement = self.placement(&f, &dom, radius, volume, &penv, &mut total);
             let velocity = self.vector_init(&f, "velocity", VELOCITY, &penv);
+            self.no_hertz_for_turns(&f, "angular_velocity");
             let angular_velocity = self.vector_init(&f, "angular_velocity", FREQ, &penv);
             let orientation = self.orientation(&f, &penv);
             if let (Some(shape), Some(material), Some(placement)) = (shape, material, placement) {
@@ -2052,6 +2053,7 @@ impl Ctx {
                         .vec3("origin", LENGTH, None, env, &mut self.diags)
                         .unwrap_or([0.0; 3]);
                     let axis = self.axis(&mf, env);
+                    self.no_hertz_for_turns(&mf, "speed");
                     let speed = mf.num(
                         "speed",
                         FREQ,
@@ -2353,6 +2355,27 @@ impl Ctx {
         }
     }
 
+    /// Refuses `Hz` (and `kHz`, …) in the angular speed `key` of `f`. *Why:* a value in `Hz`
+    /// is one per second, so `1 Hz` here would be 1 rad/s, where whoever writes it almost
+    /// always means one turn a second (2π rad/s); the SI brochure keeps the hertz for
+    /// periodic phenomena and rad/s for angular velocity (BIPM, SI Brochure, 9th ed., 2019,
+    /// Table 4 and its notes).
+    fn no_hertz_for_turns(&mut self, f: &Fields, key: &str) {
+        for u in f.unit_factors(key) {
+            if u.symbol.ends_with("Hz") {
+                self.err(
+                    Diagnostic::error(
+                        "E0120",
+                        format!("`{key}` is an angular speed: `{}` would read as radians, not turns, per second", u.symbol),
+                        u.span,
+                        "a frequency unit",
+                    )
+                    .with_help("write `rpm` or `rad/s`: one turn a second is `60 rpm` or `6.2832 rad/s`"),
+                );
+            }
+        }
+    }
+
     fn vector_init(&mut self, f: &Fields, key: &str, dim: Dim, env: &dyn Env) -> VectorInit {
         match f.get(key).map(|x| &x.value) {
             None => VectorInit::Fixed([0.0; 3]),
@@ -2365,13 +2388,17 @@ impl Ctx {
                     &[],
                     &mut self.diags,
                 );
+                if dim == FREQ {
+                    self.no_hertz_for_turns(&rf, "amplitude");
+                }
+                let unit = if dim == FREQ { "rad/s".into() } else { dim.si() };
                 let amplitude = rf
                     .num(
                         "amplitude",
                         dim,
                         Bound::Incl(0.0),
                         Bound::None,
-                        Some(&format!("0.05 {}", dim.si())),
+                        Some(&format!("0.05 {unit}")),
                         env,
                         &mut self.diags,
                     )

@@ -4,7 +4,7 @@
 
 use crate::eval::{eval, CVal, Env};
 use crate::units::{did_you_mean, Dim};
-use dem_grammar::ast::{Block, Body, Entry, Field, Ident, Span, Value};
+use dem_grammar::ast::{Block, Body, Entry, Expr, ExprKind, Field, Ident, Span, UnitFactor, Value};
 use dem_grammar::Diagnostic;
 
 /// A body being read, with what it belongs to (for messages).
@@ -115,6 +115,19 @@ impl<'a> Fields<'a> {
         self.body.fields().find(|f| f.key.name == key)
     }
 
+    /// The unit factors written in field `key`'s value (not those behind a parameter's name).
+    pub fn unit_factors(&self, key: &str) -> Vec<&'a UnitFactor> {
+        let mut out = Vec::new();
+        if let Some(Field {
+            value: Value::Expr(e),
+            ..
+        }) = self.get(key)
+        {
+            expr_units(e, &mut out);
+        }
+        out
+    }
+
     /// Blocks of a kind.
     pub fn blocks(&self, kind: &'a str) -> impl Iterator<Item = &'a Block> + 'a {
         self.body.blocks().filter(move |b| b.kind.name == kind)
@@ -212,11 +225,15 @@ impl<'a> Fields<'a> {
                 diags.push(
                     Diagnostic::error(
                         "E0207",
-                        format!("`{key}` must be a {dim}, not {}", other.describe()),
+                        format!(
+                            "`{key}` must be {}, not {}",
+                            dim.with_article(),
+                            other.describe()
+                        ),
                         span,
                         other.describe(),
                     )
-                    .with_help(format!("write a number with a unit of {}", dim.si())),
+                    .with_help(format!("write a number with a unit of {}", dim.value_unit())),
                 );
                 return None;
             }
@@ -401,11 +418,15 @@ impl<'a> Fields<'a> {
 pub fn wrong_dim(key: &str, what: &str, want: Dim, got: Dim, span: Span) -> Diagnostic {
     Diagnostic::error(
         "E0111",
-        format!("`{key}` of {what} must be a {want}, but this is a {got}"),
+        format!(
+            "`{key}` of {what} must be {}, but this is {}",
+            want.with_article(),
+            got.with_article()
+        ),
         span,
         format!("{got}"),
     )
-    .with_help(format!("write it in units of {}", want.si()))
+    .with_help(format!("write it in units of {}", want.value_unit()))
 }
 
 /// Checks `lo ≤/< x ≤/< hi`.
@@ -579,5 +600,43 @@ pub fn to_tuple(
             );
             None
         }
+    }
+}
+
+/// The unit factors written anywhere in `e`.
+fn expr_units<'a>(e: &'a Expr, out: &mut Vec<&'a UnitFactor>) {
+    match &e.kind {
+        ExprKind::Number { unit, .. } => out.extend(unit.iter().flat_map(|u| &u.factors)),
+        ExprKind::Tuple { items, unit, .. } => {
+            for i in items {
+                expr_units(i, out);
+            }
+            out.extend(unit.iter().flat_map(|u| &u.factors));
+        }
+        ExprKind::Paren { inner, unit } => {
+            expr_units(inner, out);
+            out.extend(unit.iter().flat_map(|u| &u.factors));
+        }
+        ExprKind::Call { args, .. } => {
+            for a in args {
+                expr_units(&a.value, out);
+            }
+        }
+        ExprKind::Unary { expr, .. } | ExprKind::Member { expr, .. } => expr_units(expr, out),
+        ExprKind::Binary { lhs, rhs, .. } => {
+            expr_units(lhs, out);
+            expr_units(rhs, out);
+        }
+        ExprKind::If {
+            branches,
+            otherwise,
+        } => {
+            for (c, v) in branches {
+                expr_units(c, out);
+                expr_units(v, out);
+            }
+            expr_units(otherwise, out);
+        }
+        ExprKind::Str(_) | ExprKind::Var(_) => {}
     }
 }

@@ -209,6 +209,29 @@ impl fmt::Display for Dim {
 }
 
 impl Dim {
+    /// The dimension after an indefinite article, for messages: "a length (m)", "an
+    /// acceleration (m/s^2)", "a dimensionless number".
+    pub fn with_article(&self) -> String {
+        if *self == Dim::NONE {
+            return "a dimensionless number".into();
+        }
+        let text = self.to_string();
+        let vowel = text.starts_with(['a', 'e', 'i', 'o', 'u']);
+        format!("{} {text}", if vowel { "an" } else { "a" })
+    }
+
+    /// How a value of this dimension can be written, for a help line: the SI unit, except
+    /// where a value cannot write it (there is no `1/s` in values).
+    pub fn value_unit(&self) -> String {
+        if *self == Dim::of(0, 0, -1, 0) {
+            return "Hz (a rate), or rad/s or rpm (an angular speed)".into();
+        }
+        if *self == Dim::of(0, 0, -2, 0) {
+            return "rad/s^2".into();
+        }
+        self.si()
+    }
+
     /// The dimension written in SI base units, such as `kg*m^-1*s^-2`.
     pub fn si(&self) -> String {
         if let Some((_, _, unit)) = NAMED.iter().find(|(d, _, _)| d == self) {

@@ -352,6 +352,65 @@ fn e0111_wrong_dimension() {
     );
 }
 
+/// The article fits the dimension ("an acceleration", "a dimensionless number"), and the
+/// help for a frequency names units a value can write (there is no `1/s` in values).
+#[test]
+fn e0111_reads_as_english_and_helps_with_writable_units() {
+    let src = base_with("(0, 0, -9.81) m/s^2", "(0, 0, -9.81) m/s");
+    expect(
+        &src,
+        "E0111",
+        "`gravity` of the case must be an acceleration (m/s^2), but this is a velocity (m/s)",
+        "(0, 0, -9.81) m/s",
+    );
+    let src = base_with("run 0.1 s", "run 0.1");
+    expect(
+        &src,
+        "E0111",
+        "must be a time (s), but this is a dimensionless number",
+        "0.1",
+    );
+    let src = base_plus(
+        "wall drum = cylinder { center = (30, 30, 150) mm, axis = z, radius = 29 mm, material = glass, motion = rotate { axis = z, speed = 30 } }",
+    );
+    let d = expect(&src, "E0111", "`speed` of the motion of wall `drum`", "30");
+    assert_eq!(
+        help(&d),
+        "write it in units of Hz (a rate), or rad/s or rpm (an angular speed)"
+    );
+}
+
+/// `Hz` in an angular speed would silently be rad/s (2π times slower than one turn a
+/// second): refused where it is written, in a wall's rotation and in particles' spin.
+#[test]
+fn e0120_hertz_for_an_angular_speed() {
+    let src = base_plus(
+        "wall drum = cylinder { center = (30, 30, 150) mm, axis = z, radius = 29 mm, material = glass, motion = rotate { axis = z, speed = 1 Hz } }",
+    );
+    let d = expect(
+        &src,
+        "E0120",
+        "`speed` is an angular speed: `Hz` would read as radians, not turns, per second",
+        "Hz",
+    );
+    assert!(help(&d).contains("60 rpm"), "{}", help(&d));
+    let src = base_with(
+        "shape = bead, material = glass",
+        "shape = bead, material = glass, angular_velocity = (0, 0, 2) kHz",
+    );
+    expect(&src, "E0120", "`kHz` would read as radians", "kHz");
+    let src = base_with(
+        "shape = bead, material = glass",
+        "shape = bead, material = glass, angular_velocity = random { amplitude = 5 Hz, seed = 1 }",
+    );
+    expect(&src, "E0120", "`amplitude` is an angular speed", "Hz");
+    // rpm and rad/s are fine.
+    let src = base_plus(
+        "wall drum = cylinder { center = (30, 30, 150) mm, axis = z, radius = 29 mm, material = glass, motion = rotate { axis = z, speed = 60 rpm } }",
+    );
+    assert!(!check(&src).diagnostics.iter().any(|d| d.code == "E0120"));
+}
+
 #[test]
 fn e0112_dimensional_exponent_or_argument() {
     let src = base_with("param count = 100", "param x = 2^(1 s)\nparam count = 100");
