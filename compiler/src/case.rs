@@ -228,6 +228,7 @@ pub fn check(file: &File, opts: &Options) -> Checked {
     let mut c = Ctx {
         diags: vec![],
         base: opts.base_dir.clone(),
+        output_files: vec![],
     };
     c.run(file, opts)
 }
@@ -235,6 +236,9 @@ pub fn check(file: &File, opts: &Options) -> Checked {
 struct Ctx {
     diags: Vec<Diagnostic>,
     base: Option<PathBuf>,
+    /// The files the schedule's outputs write so far (normalised paths under the output
+    /// folder) and where each was asked for: two outputs must not write one file.
+    output_files: Vec<(String, Span)>,
 }
 
 fn decl_span(d: &Decl) -> Span {
@@ -247,6 +251,42 @@ fn decl_span(d: &Decl) -> Span {
 impl Ctx {
     fn err(&mut self, d: Diagnostic) {
         self.diags.push(d);
+    }
+
+    /// Notes that an output asked for at `span` writes `file` (relative to the output
+    /// folder): E0606 if another output writes it too, or if it is the run's summary.
+    fn claim_output(&mut self, file: &str, span: Span) {
+        let norm = file
+            .split('/')
+            .filter(|part| !part.is_empty() && *part != ".")
+            .collect::<Vec<_>>()
+            .join("/");
+        if norm == "summary.json" {
+            self.err(
+                Diagnostic::error(
+                    "E0606",
+                    "`summary.json` is the run's summary: an output cannot write it",
+                    span,
+                    "the run writes this file",
+                )
+                .with_help("choose another name"),
+            );
+            return;
+        }
+        if let Some(&(_, first)) = self.output_files.iter().find(|(f, _)| *f == norm) {
+            self.err(
+                Diagnostic::error(
+                    "E0606",
+                    format!("two outputs write `{norm}`"),
+                    span,
+                    "second",
+                )
+                .with_label(first, "first")
+                .with_help("one of them would overwrite the other: give each its own path, or list all the quantities in one `record`"),
+            );
+            return;
+        }
+        self.output_files.push((norm, span));
     }
 
     fn unknown_ref(&mut self, what: &str, id: &Ident, known: &[String], decl: &str) {
@@ -2391,7 +2431,11 @@ impl Ctx {
                 if dim == FREQ {
                     self.no_hertz_for_turns(&rf, "amplitude");
                 }
-                let unit = if dim == FREQ { "rad/s".into() } else { dim.si() };
+                let unit = if dim == FREQ {
+                    "rad/s".into()
+                } else {
+                    dim.si()
+                };
                 let amplitude = rf
                     .num(
                         "amplitude",
@@ -2853,6 +2897,24 @@ impl Ctx {
                         ));
                         return None;
                     }
+                    if p.starts_with('/') || p.split(['/', '\\']).any(|part| part == "..") {
+                        c.err(
+                            Diagnostic::error(
+                                "E0207",
+                                "an output path must stay inside the output folder",
+                                *span,
+                                "leaves the output folder",
+                            )
+                            .with_help("write a path relative to the output folder, without `..`; choose the folder with `dem run --out DIR`"),
+                        );
+                        return None;
+                    }
+                    let file = match verb {
+                        "write" => format!("{p}.pvd"),
+                        "checkpoint" => format!("{p}.ckpt"),
+                        _ => p.clone(),
+                    };
+                    c.claim_output(&file, *span);
                     Some(p.clone())
                 }
                 None => {

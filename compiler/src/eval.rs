@@ -389,7 +389,10 @@ fn binary(op: BinOp, a: CVal, sa: Span, b: CVal, sb: Span, span: Span) -> R {
                 if !dy.is_none() {
                     return Err(Diagnostic::error(
                         "E0112",
-                        format!("an exponent must be dimensionless, not {}", dy.with_article()),
+                        format!(
+                            "an exponent must be dimensionless, not {}",
+                            dy.with_article()
+                        ),
                         sb,
                         "",
                     ));
@@ -503,7 +506,10 @@ fn call(func: &Ident, args: &[(CVal, Span)], span: Span) -> R {
         if !d.is_none() {
             return Err(Diagnostic::error(
                 "E0112",
-                format!("`{name}` needs a dimensionless argument, not {}", d.with_article()),
+                format!(
+                    "`{name}` needs a dimensionless argument, not {}",
+                    d.with_article()
+                ),
                 args[i].1,
                 d.si(),
             ));

@@ -233,7 +233,10 @@ impl<'a> Fields<'a> {
                         span,
                         other.describe(),
                     )
-                    .with_help(format!("write a number with a unit of {}", dim.value_unit())),
+                    .with_help(format!(
+                        "write a number with a unit of {}",
+                        dim.value_unit()
+                    )),
                 );
                 return None;
             }

@@ -1058,6 +1058,67 @@ fn e0605_no_time_step() {
     assert!(help(&d).contains("dt = 10 us"));
 }
 
+/// Two outputs that write one file: the second is refused, labelled with the first; the
+/// paths compare as the files they name (`./e.csv` is `e.csv`, a VTK prefix `f` writes
+/// `f.pvd`, a checkpoint `r` writes `r.ckpt`), and no output may write the run's summary.
+#[test]
+fn e0606_two_outputs_write_one_file() {
+    let src = base_with(
+        "every 10 ms: write vtk \"out\"",
+        "every 1 ms: record kinetic_energy -> \"e.csv\"\n    every 2 ms: record time -> \"./e.csv\"",
+    );
+    let c = check(&src);
+    let d = expect_in(
+        &src,
+        &c,
+        "E0606",
+        "two outputs write `e.csv`",
+        "\"./e.csv\"",
+    );
+    assert_eq!(d.labels.len(), 2);
+    assert_eq!(
+        src.get(d.labels[1].span.start..d.labels[1].span.end),
+        Some("\"e.csv\"")
+    );
+    assert!(!d.labels[1].primary);
+    let src = base_with(
+        "every 10 ms: write vtk \"out\"",
+        "every 10 ms: write vtk \"f\", record time -> \"f.pvd\"",
+    );
+    expect(&src, "E0606", "two outputs write `f.pvd`", "\"f.pvd\"");
+    let src = base_with(
+        "every 10 ms: write vtk \"out\"",
+        "every 10 ms: record time -> \"summary.json\"",
+    );
+    expect(
+        &src,
+        "E0606",
+        "`summary.json` is the run's summary",
+        "\"summary.json\"",
+    );
+    // Different files are fine.
+    let src = base_with(
+        "every 10 ms: write vtk \"out\"",
+        "every 10 ms: write vtk \"out\", record time -> \"a/e.csv\", checkpoint \"out\"",
+    );
+    assert!(!check(&src).diagnostics.iter().any(|d| d.code == "E0606"));
+}
+
+/// An output path is relative to the output folder and stays in it.
+#[test]
+fn e0207_an_output_path_outside_the_output_folder() {
+    for path in ["../up/f", "/tmp/abs.csv", "a/../../b"] {
+        let src = base_with("write vtk \"out\"", &format!("write vtk \"{path}\""));
+        let d = expect(
+            &src,
+            "E0207",
+            "an output path must stay inside the output folder",
+            &format!("\"{path}\""),
+        );
+        assert!(help(&d).contains("--out"));
+    }
+}
+
 // ------------------------------------------------------------------ E07xx: --set overrides
 
 fn check_set(name: &str, value: &str) -> Checked {
