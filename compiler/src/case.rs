@@ -2714,6 +2714,9 @@ impl Ctx {
         let mut dt_span = None;
         let mut end = 0.0;
         let mut runs = 0;
+        let mut last_run = None;
+        // Each `at` statement's time and span (for W0201).
+        let mut at_spans: Vec<(f64, Span)> = vec![];
         let mut events = vec![];
         let mut outputs = vec![];
         for st in &s.stmts {
@@ -2745,8 +2748,9 @@ impl Ctx {
                         dt = Some(TimeStep::Fixed(x));
                     }
                 }
-                SchedStmt::Run { duration, .. } => {
+                SchedStmt::Run { duration, span } => {
                     runs += 1;
+                    last_run = Some(*span);
                     if let Some(x) = time(self, duration, "run", Bound::Excl(0.0)) {
                         end += x;
                     }
@@ -2755,7 +2759,7 @@ impl Ctx {
                     when,
                     time: te,
                     actions,
-                    ..
+                    span,
                 } => {
                     let lo = if *when == When::Every {
                         Bound::Excl(0.0)
@@ -2770,6 +2774,9 @@ impl Ctx {
                     ) else {
                         continue;
                     };
+                    if *when == When::At {
+                        at_spans.push((t, *span));
+                    }
                     for a in actions {
                         self.action(
                             a,
@@ -2805,18 +2812,41 @@ impl Ctx {
                     s.span,
                     "too many steps",
                 ));
+            } else if end > 0.0 {
+                // The engine takes ⌈end/dt − 10⁻⁶⌉ steps (`Simulation::run_schedule`).
+                let steps = (end / x - 1e-6).ceil().max(0.0);
+                if (steps * x - end).abs() > 1e-6 * x {
+                    let d = Diagnostic::warning(
+                        "W0202",
+                        format!(
+                            "the run ({} s) is not a whole number of steps of dt = {} s: it runs {} step{}, to {} s",
+                            fmt_num(end),
+                            fmt_num(x),
+                            fmt_num(steps),
+                            if steps == 1.0 { "" } else { "s" },
+                            fmt_num(steps * x)
+                        ),
+                        last_run.unwrap_or(s.span),
+                        "rounded up to whole steps",
+                    );
+                    let d = match dt_span {
+                        Some(sp) => d.with_label(sp, "the time step"),
+                        None => d,
+                    };
+                    self.err(d.with_help("make the run a multiple of dt, or dt a divisor of it"));
+                }
             }
         }
-        for e in &events {
-            if e.time > end && runs > 0 {
+        for (t, span) in &at_spans {
+            if *t > end && runs > 0 {
                 self.err(Diagnostic::warning(
                     "W0201",
                     format!(
                         "an event at {} s is after the end of the run ({} s)",
-                        fmt_num(e.time),
+                        fmt_num(*t),
                         fmt_num(end)
                     ),
-                    s.span,
+                    *span,
                     "never happens",
                 ));
             }

@@ -484,6 +484,13 @@ pub fn check_range(
 
 /// A number in short form for messages.
 pub fn fmt_num(x: f64) -> String {
+    // Six significant digits: a message has no use for the last bits of a sum
+    // (`1.0000000000000002e14` steps).
+    let x = if x.is_finite() {
+        format!("{x:.5e}").parse().unwrap_or(x)
+    } else {
+        x
+    };
     if x != 0.0 && (x.abs() >= 1e6 || x.abs() < 1e-3) {
         format!("{x:e}")
     } else {

@@ -1261,10 +1261,35 @@ fn w0201_event_after_the_end() {
         "    run 0.1 s\n",
         "    run 0.1 s\n    at 1 s: remove gate\n",
     );
+    // The label is the `at` statement, not the whole schedule.
     expect_warning(
         &src,
         "W0201",
         "an event at 1 s is after the end of the run (0.1 s)",
-        schedule_text(&src),
+        "at 1 s: remove gate",
     );
+}
+
+/// A run that is not a whole number of steps is rounded up to one: said, with the run and
+/// the time step labelled and the figures in six digits.
+#[test]
+fn w0202_run_not_a_whole_number_of_steps() {
+    let src = base_with("run 0.1 s", "run 10 us");
+    let src = replace(&src, "param dt = 10 us", "param dt = 7 us");
+    let d = expect_warning(
+        &src,
+        "W0202",
+        "the run (1e-5 s) is not a whole number of steps of dt = 7e-6 s: it runs 2 steps, to 1.4e-5 s",
+        "run 10 us",
+    );
+    assert_eq!(
+        src.get(d.labels[1].span.start..d.labels[1].span.end),
+        Some("dt = dt")
+    );
+    let src = base_with("run 0.1 s", "run 1 ms");
+    let src = replace(&src, "param dt = 10 us", "param dt = 1 s");
+    expect_warning(&src, "W0202", "it runs 1 step, to 1 s", "run 1 ms");
+    // Sums of runs that are whole numbers of steps, up to rounding, are fine.
+    let src = base_with("run 0.1 s", "run 0.1 s\n    run 0.2 s");
+    assert!(!check(&src).diagnostics.iter().any(|d| d.code == "W0202"));
 }
