@@ -1818,6 +1818,36 @@ impl Ctx {
                         }
                         (None, false) => {}
                     }
+                    // The hull the engine builds: points that span no volume (coincident,
+                    // collinear or coplanar) are refused here, where the vertices are written.
+                    let pts: Vec<dem_runtime::math::Vec3> = verts
+                        .iter()
+                        .map(|&v| dem_runtime::math::Vec3::from_array(v))
+                        .collect();
+                    if let Err(e) =
+                        dem_runtime::geometry::polyhedron::ConvexPolyhedron::from_points(&pts)
+                    {
+                        let at = match (&mesh, f.get("vertices")) {
+                            (Some((_, span)), _) => *span,
+                            (None, Some(fv)) => fv.value.span(),
+                            (None, None) => owner,
+                        };
+                        self.err(
+                            Diagnostic::error(
+                                "E0308",
+                                match e {
+                                    dem_runtime::geometry::GeometryError::Degenerate(m) => {
+                                        format!("{what} is not a solid: {m}")
+                                    }
+                                    other => format!("{what} cannot be built: {other}"),
+                                },
+                                at,
+                                "these vertices",
+                            )
+                            .with_help("a polyhedron needs at least four vertices that do not all lie in one plane"),
+                        );
+                        return None;
+                    }
                     // Centre the bounding radius on the vertex centroid.
                     let n = verts.len() as f64;
                     let c = [0, 1, 2].map(|i| verts.iter().map(|v| v[i]).sum::<f64>() / n);

@@ -796,6 +796,38 @@ fn e0307_retired_smooth_bodies_and_polyhedra_check_clean() {
     }
 }
 
+/// Polyhedron vertices that span no volume are refused by `check`, at the vertices (before,
+/// only `run` found them, with no code and no span).
+#[test]
+fn e0308_a_polyhedron_that_is_not_a_solid() {
+    for (verts, why) in [
+        (
+            "[(0, 0, 0) mm, (1, 0, 0) mm, (0, 1, 0) mm, (1, 1, 0) mm]",
+            "coplanar",
+        ),
+        (
+            "[(0, 0, 0) mm, (1, 1, 1) mm, (2, 2, 2) mm, (3, 3, 3) mm]",
+            "collinear",
+        ),
+        (
+            "[(1, 1, 1) mm, (1, 1, 1) mm, (1, 1, 1) mm, (1, 1, 1) mm]",
+            "coincide",
+        ),
+    ] {
+        let src = base_with(
+            "shape bead = sphere { radius = 1 mm }",
+            &format!("shape bead = polyhedron {{ vertices = {verts} }}"),
+        );
+        let d = expect(&src, "E0308", "shape `bead` is not a solid", verts);
+        assert!(d.message.contains(why), "{}", d.message);
+    }
+    let src = base_with(
+        "shape bead = sphere { radius = 1 mm }",
+        "shape bead = polyhedron { vertices = [(0, 0, 0) mm, (1, 0, 0) mm, (0, 1, 0) mm, (0, 0, 1) mm] }",
+    );
+    assert!(!check(&src).diagnostics.iter().any(|d| d.code == "E0308"));
+}
+
 // ------------------------------------------------------------------ E04xx: interactions
 
 #[test]
