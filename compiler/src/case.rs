@@ -2417,6 +2417,62 @@ impl Ctx {
                 let pf = Fields::new(&b.body, &what, b.kind.span, &["path"], &[], &mut self.diags);
                 let (p, span) = pf.string("path", Some("\"state.txt\""), env, &mut self.diags)?;
                 self.file_exists(&p, span, "particle file");
+                // The file is read here as the run will read it, so that a malformed line or a
+                // particle outside the domain is reported against the case, not at run time.
+                let resolved = self.resolve_path(&p);
+                if resolved.is_file() {
+                    match dem_runtime::placement::read_particle_file(&resolved) {
+                        Err(e) => {
+                            let detail = match e {
+                                dem_runtime::RuntimeError::Parse { line, message, .. } => {
+                                    format!("line {line}: {message}")
+                                }
+                                other => other.to_string(),
+                            };
+                            self.err(
+                                Diagnostic::error(
+                                    "E0309",
+                                    format!("cannot read particle file `{p}`: {detail}"),
+                                    span,
+                                    "malformed particle file",
+                                )
+                                .with_help("one particle per line: `x y z vx vy vz` or `x y z vx vy vz wx wy wz`, in SI units; `#` starts a comment"),
+                            );
+                            return None;
+                        }
+                        Ok(parts) => {
+                            let outside = |x: [f64; 3]| {
+                                (0..3).any(|a| {
+                                    !dom.periodic[a] && (x[a] < dom.min[a] || x[a] > dom.max[a])
+                                })
+                            };
+                            if let Some((k, q)) = parts
+                                .iter()
+                                .enumerate()
+                                .find(|(_, q)| outside(q.pos.to_array()))
+                            {
+                                let x = q.pos.to_array();
+                                self.err(
+                                    Diagnostic::error(
+                                        "E0305",
+                                        format!(
+                                            "particle {} of `{p}` ({} in all) lies outside the domain, at ({}, {}, {}) m",
+                                            k + 1,
+                                            parts.len(),
+                                            fmt_num(x[0]),
+                                            fmt_num(x[1]),
+                                            fmt_num(x[2])
+                                        ),
+                                        span,
+                                        "outside the domain",
+                                    )
+                                    .with_help("positions are read in metres; keep every centre inside `domain box`"),
+                                );
+                                return None;
+                            }
+                        }
+                    }
+                }
                 Some(Placement::File {
                     path: self.resolve_path(&p).to_string_lossy().into_owned(),
                 })

@@ -743,6 +743,63 @@ fn e0305_region_outside_domain() {
     );
 }
 
+/// The case with its particles read from `text` (written as `state.txt` in a folder of its
+/// own), checked.
+fn check_particle_file(name: &str, text: &str) -> (String, Checked) {
+    let dir = temp_dir(name);
+    std::fs::write(dir.join("state.txt"), text).unwrap();
+    let src = base_with(
+        "lattice { spacing = 2.2 mm, margin = 1.1 mm, count = count }",
+        "file { path = \"state.txt\" }",
+    );
+    let c = check_with(
+        &src,
+        &Options {
+            base_dir: Some(dir),
+            ..Default::default()
+        },
+    );
+    (src, c)
+}
+
+/// A particle file is read by `check` as the run reads it: a centre outside the domain (here
+/// millimetres written where metres are read) is E0305 at the path.
+#[test]
+fn e0305_a_particle_file_outside_the_domain() {
+    let (src, c) = check_particle_file("e0305f", "0.01 0.01 0.01 0 0 0\n10 10 10 0 0 0\n");
+    let d = expect_in(
+        &src,
+        &c,
+        "E0305",
+        "particle 2 of `state.txt` (2 in all) lies outside the domain, at (10, 10, 10) m",
+        "\"state.txt\"",
+    );
+    assert!(help(&d).contains("metres"));
+    let (_, c) = check_particle_file("e0305ok", "# x y z vx vy vz\n0.01 0.01 0.01 0 0 0\n");
+    assert!(c.diagnostics.is_empty() && c.scene.is_some());
+}
+
+/// A malformed particle file is E0309 with the line, at the path.
+#[test]
+fn e0309_a_malformed_particle_file() {
+    let (src, c) = check_particle_file("e0309a", "0.01 0.01 0.01 0 0 0\nfoo bar\n");
+    expect_in(
+        &src,
+        &c,
+        "E0309",
+        "cannot read particle file `state.txt`: line 2: `foo` is not a number",
+        "\"state.txt\"",
+    );
+    let (src, c) = check_particle_file("e0309b", "0.01 0.01 0.01 0 0\n");
+    expect_in(
+        &src,
+        &c,
+        "E0309",
+        "line 1: expected 6 numbers (x y z vx vy vz) or 9 (… wx wy wz), found 5",
+        "\"state.txt\"",
+    );
+}
+
 #[test]
 fn e0306_unreadable_mesh() {
     let dir = temp_dir("e0306");
