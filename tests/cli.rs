@@ -294,6 +294,56 @@ fn run_refuses_a_case_with_errors() {
     assert!(!dir.join("summary.json").exists());
 }
 
+/// Particles a lattice puts behind a plane wall, or outside a drum they should fill, are
+/// refused before the first step with the wall's name (before, the run stopped on an overlap
+/// of many radii, which named no cause).
+#[test]
+fn run_refuses_particles_that_start_behind_a_wall() {
+    let dir = tmp("behind");
+    let src = std::fs::read_to_string(root().join("cases/settle.dem")).expect("settle");
+    for (name, wall) in [
+        (
+            "mid",
+            "wall mid = plane { point = (0, 0, 20) mm, normal = (0, 0, 1), material = glass }",
+        ),
+        (
+            "drum",
+            "wall drum = cylinder { center = (30, 30, 150) mm, axis = z, radius = 20 mm, material = glass }",
+        ),
+    ] {
+        let f = dir.join(format!("{name}.dem"));
+        let case = src.replace("domain box", &format!("{wall}\ndomain box"));
+        std::fs::write(&f, case).expect("write");
+        let out = dem()
+            .arg("run")
+            .arg(&f)
+            .args(["--set", "count=2000", "--steps", "1", "--out"])
+            .arg(dir.join(name))
+            .output()
+            .expect("runs");
+        assert_eq!(out.status.code(), Some(1));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains(&format!(
+                "placement of group `beads`: a particle starts on the wrong side of wall `{name}`"
+            )),
+            "{err}"
+        );
+    }
+    // The same plane facing down, above the lattice, is fine.
+    let f = dir.join("lid.dem");
+    let lid = "wall lid = plane { point = (0, 0, 290) mm, normal = (0, 0, -1), material = glass }";
+    std::fs::write(&f, src.replace("domain box", &format!("{lid}\ndomain box"))).expect("write");
+    let out = dem()
+        .arg("run")
+        .arg(&f)
+        .args(["--set", "count=2000", "--steps", "1", "--out"])
+        .arg(dir.join("lid"))
+        .output()
+        .expect("runs");
+    assert_ok(&out);
+}
+
 /// The lane kernels give the same bits at every instruction-set level (`DEM_SIMD` caps it):
 /// 400 spheroids settling for 6 000 steps on 2 threads, with pair and wall contacts (the
 /// ellipsoid lanes, the 16-lane free rotation of symmetric tops), by AVX-512 or AVX where the

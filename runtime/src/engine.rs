@@ -690,6 +690,19 @@ impl Simulation {
                     }
                 }
             }
+            // A lattice or a file can put particles where no wall lets them be (random
+            // placement avoids the walls); they would be thrown back through the wall at the
+            // first step, which reads as an overlap of many radii, not as the set-up mistake.
+            if !matches!(g.placement, Placement::Random { .. }) {
+                for (pos, _, _) in &states {
+                    if let Some(w) = self.walls.iter().find(|w| w.active && w.behind(*pos)) {
+                        return Err(perr(format!(
+                            "a particle starts on the wrong side of wall `{}`, at ({:.6}, {:.6}, {:.6}) m: a plane wall keeps particles on the side its normal points to, a cylinder inside or outside as declared",
+                            w.name, pos.x, pos.y, pos.z
+                        )));
+                    }
+                }
+            }
             for (pos, vel, omega) in states {
                 if !matches!(g.placement, Placement::Random { .. }) {
                     occ.insert(pos, rb);

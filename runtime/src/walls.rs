@@ -95,6 +95,36 @@ fn unit(v: Vec3, what: &str, name: &str) -> Result<Vec3, RuntimeError> {
 }
 
 impl WallState {
+    /// Whether a particle centred at `x` is on the side of this wall where no particle
+    /// belongs: behind a plane (against its normal), outside a cylinder whose particles live
+    /// inside it (within its length), inside one whose particles live outside. A mesh has no
+    /// sides: `false`.
+    pub fn behind(&self, x: Vec3) -> bool {
+        match self.geom {
+            WallGeom::Plane { point, normal } => (x - point).dot(normal) < 0.0,
+            WallGeom::Cylinder {
+                center,
+                axis,
+                radius,
+                half_length,
+                inside,
+            } => {
+                let r = x - center;
+                let along = r.dot(axis);
+                if half_length.is_some_and(|h| along.abs() > h) {
+                    return false;
+                }
+                let radial = (r - axis * along).norm();
+                if inside {
+                    radial > radius
+                } else {
+                    radial < radius
+                }
+            }
+            WallGeom::Mesh { .. } => false,
+        }
+    }
+
     /// The walls of the domain box's faces (none on periodic axes, none if the box is open),
     /// in the order x_min, x_max, y_min, y_max, z_min, z_max.
     pub fn box_faces(domain: &Domain) -> Vec<WallState> {
