@@ -32,7 +32,8 @@ struct Cli {
 enum Format {
     /// Diagnostics with source excerpts, for people.
     Human,
-    /// One JSON object per diagnostic, one per line, for CI.
+    /// JSON for CI: `check` prints one object per diagnostic, one per line; `plan` prints
+    /// one report object, its warnings in an array.
     Json,
 }
 
@@ -111,13 +112,13 @@ enum Command {
     Run {
         /// The case file.
         case: PathBuf,
-        /// Output folder (default: out/CASE next to the current directory).
+        /// Output folder (default: ./out/CASE, under the current directory).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Worker threads (default: all cores).
         #[arg(long, default_value_t = 0)]
         threads: usize,
-        /// Run only the first N steps.
+        /// Run only N steps: the first N, or with --resume N more from the checkpoint.
         #[arg(long)]
         steps: Option<u64>,
         /// Override a parameter: NAME=VALUE.
