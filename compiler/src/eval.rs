@@ -291,6 +291,14 @@ fn scale(v: CVal, f: f64, d: Dim, span: Span) -> R {
     }
 }
 
+/// `m3` → `m^3`: a name that is a unit symbol followed by an integer exponent.
+fn unit_power(name: &str) -> Option<String> {
+    let digits = name.len() - name.trim_end_matches(|c: char| c.is_ascii_digit()).len();
+    let (base, exp) = name.split_at(name.len() - digits);
+    (digits > 0 && !base.is_empty() && crate::units::lookup(base).is_some())
+        .then(|| format!("{base}^{exp}"))
+}
+
 /// Rejects bare names where a number is needed, with a suggestion.
 fn number(v: CVal, span: Span, env: &dyn Env) -> R {
     match v {
@@ -303,9 +311,11 @@ fn number(v: CVal, span: Span, env: &dyn Env) -> R {
                 span,
                 "not a parameter",
             )
-            .with_help(match hint {
-                Some(h) => format!("did you mean `{h}`?"),
-                None => {
+            .with_help(match (hint, unit_power(&id.name)) {
+                // `kg/m3`: a unit symbol with its exponent written without `^`.
+                (_, Some(u)) => format!("did you mean `{u}`? (a unit's exponent follows `^`)"),
+                (Some(h), None) => format!("did you mean `{h}`?"),
+                (None, None) => {
                     "only parameters (`param NAME = …`) and `pi` can be used in arithmetic".into()
                 }
             }))

@@ -359,6 +359,7 @@ pub fn did_you_mean<'a, I: IntoIterator<Item = &'a str>>(
     let limit = (name.chars().count() / 3).max(1);
     let lower = name.to_lowercase();
     let mut best: Option<(usize, &str)> = None;
+    let mut prefix: Option<&str> = None;
     for c in candidates {
         if c == name {
             continue;
@@ -371,8 +372,17 @@ pub fn did_you_mean<'a, I: IntoIterator<Item = &'a str>>(
         if d <= limit && best.is_none_or(|(bd, _)| d < bd) {
             best = Some((d, c));
         }
+        // A name written as the start of a longer one (`hertz` for `hertz_mindlin`): the
+        // shortest such, when nothing is closer by spelling.
+        if name.chars().count() >= 3
+            && c.starts_with(name)
+            && c[name.len()..].starts_with('_')
+            && prefix.is_none_or(|p: &str| c.len() < p.len())
+        {
+            prefix = Some(c);
+        }
     }
-    best.map(|(_, c)| c.to_string())
+    best.map(|(_, c)| c).or(prefix).map(str::to_string)
 }
 
 fn parse_exponent(text: &str) -> Option<Ratio> {

@@ -547,6 +547,16 @@ fn e0203_unknown_reference() {
     let src = base_with("material = glass\n", "material = glas\n");
     let d = expect(&src, "E0203", "unknown material `glas`", "glas");
     assert_eq!(help(&d), "did you mean `glass`?");
+    // The start of a longer name, and a unit's exponent written without `^`.
+    let src = base_with("law = hertz_mindlin", "law = hertz");
+    let d = expect(&src, "E0203", "unknown contact law `hertz`", "hertz");
+    assert_eq!(help(&d), "did you mean `hertz_mindlin`?");
+    let src = base_with("2500 kg/m^3", "2500 kg/m3");
+    let d = expect(&src, "E0203", "unknown name `m3`", "m3");
+    assert_eq!(
+        help(&d),
+        "did you mean `m^3`? (a unit's exponent follows `^`)"
+    );
     // A misspelt parameter, in arithmetic and as a bare value.
     let src = base_with("count = count", "count = 2 * cont");
     let d = expect(&src, "E0203", "unknown name `cont`", "cont");
