@@ -222,9 +222,10 @@ pub fn run(
     }
     let med: Vec<f64> = times.iter_mut().map(|t| median(t)).collect();
     println!(
-        "{}: {particles} particles, {} steps, {threads} threads, {} contacts at the end; median of {} runs (the variants interleaved in slices of {SLICE_STEPS} steps)",
+        "{}: {particles} particles, {} steps, {threads} thread{}, {} contacts at the end; median of {} runs (the variants interleaved in slices of {SLICE_STEPS} steps)",
         scene.name,
         o.steps,
+        if threads == 1 { "" } else { "s" },
         contacts.len(),
         o.repeat.max(1)
     );
@@ -406,9 +407,10 @@ pub fn compare(
     let med: Vec<f64> = rates.iter_mut().map(|r| median(r)).collect();
     let last = last.ok_or("no run")?;
     println!(
-        "{}: {} steps, {threads} threads, median of {} runs (case and baseline interleaved in slices of {SLICE_STEPS} steps)",
+        "{}: {} steps, {threads} thread{}, median of {} runs (case and baseline interleaved in slices of {SLICE_STEPS} steps)",
         case.0.name,
         o.steps,
+        if threads == 1 { "" } else { "s" },
         o.repeat.max(1)
     );
     for (k, name) in ["case", "baseline"].iter().enumerate() {

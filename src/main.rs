@@ -241,7 +241,12 @@ fn report(name: &str, source: &str, checked: &Checked, format: Format) -> (usize
         emit(name, source, d);
     }
     for (text, d) in &checked.override_diagnostics {
-        emit("--set", text, d);
+        // The JSON form keeps `"file":"--set"` (language.md); a person checking several
+        // cases is told which one the value was for.
+        match format {
+            Format::Json => emit("--set", text, d),
+            Format::Human => emit(&format!("--set, for {name}"), text, d),
+        }
     }
     (errors, warnings)
 }

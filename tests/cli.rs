@@ -169,6 +169,28 @@ fn check_exit_codes_and_json() {
         .expect("runs");
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("E0702"));
+    // Several cases, one without the parameter: the message names that case.
+    let plain = tmp("noparam").join("plain.dem");
+    let text = std::fs::read_to_string(&settle).expect("settle");
+    std::fs::write(
+        &plain,
+        text.replace("param count", "param n")
+            .replace("count = count", "count = n"),
+    )
+    .expect("write");
+    let out = dem()
+        .args(["check", "--set", "count=5"])
+        .arg(&settle)
+        .arg(&plain)
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("E0701"), "{err}");
+    assert!(
+        err.contains(&format!("--set, for {}", plain.display())),
+        "{err}"
+    );
 }
 
 #[test]
@@ -470,7 +492,7 @@ fn bench_against_a_baseline_prints_both_rates_and_the_ratio() {
         "1",
     ]);
     assert!(
-        stdout.contains("150 steps, 1 threads, median of 1 runs (case and baseline interleaved in slices of 100 steps)"),
+        stdout.contains("150 steps, 1 thread, median of 1 runs (case and baseline interleaved in slices of 100 steps)"),
         "{stdout}"
     );
     assert!(stdout.contains("case / baseline (aspect=1): "), "{stdout}");

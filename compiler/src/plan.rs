@@ -576,7 +576,7 @@ pub fn static_plan(
     });
     let mut stages = vec![
         "neighbour list: cell grid with a Verlet skin, rebuilt when a particle has moved half the skin".to_string(),
-        "narrow phase per shape pair (above)".to_string(),
+        "narrow phase per shape pair (listed below)".to_string(),
         "contact laws: JIT-compiled batch kernels, one per material pair".to_string(),
         "force and torque sums in a fixed order (the same for any thread count)".to_string(),
         "velocity Verlet for translation; body-frame Euler equations for rotation".to_string(),
