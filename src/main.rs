@@ -401,6 +401,11 @@ fn load(case: &Path, set: &[String], tell_dt: bool) -> Result<Loaded, ExitCode> 
         eprintln!("error: {} has errors; nothing was run", case.display());
         return Err(ExitCode::from(1));
     };
+    for s in &checked.studies {
+        eprintln!(
+            "note: study `{s}` is checked but not executed by this version of dem; the schedule runs once, with the parameters as declared or set"
+        );
+    }
     // Exact simplifications (a one-sphere clump is a sphere, …); `dem plan` lists them.
     dem_compiler::plan::reduce(&mut scene);
     let dt = match scene.schedule.dt {

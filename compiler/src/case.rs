@@ -55,6 +55,8 @@ pub struct Checked {
     pub diagnostics: Vec<Diagnostic>,
     /// Errors about `--set` overrides: the override text and the diagnostic (spans into it).
     pub override_diagnostics: Vec<(String, Diagnostic)>,
+    /// The names of the case's studies (checked; `dem run` does not execute them).
+    pub studies: Vec<String>,
 }
 
 impl Checked {
@@ -229,8 +231,64 @@ pub fn check(file: &File, opts: &Options) -> Checked {
         diags: vec![],
         base: opts.base_dir.clone(),
         output_files: vec![],
+        study_value: None,
     };
-    c.run(file, opts)
+    let mut checked = c.run(file, opts);
+    if checked.scene.is_some() {
+        check_study_values(file, opts, &mut checked);
+    }
+    checked
+}
+
+/// Checks the case once more for each value a study gives a parameter, as `--set` would,
+/// so that a value the case cannot take (a restitution of 1.5) is an error where the study
+/// writes it, not a failure when the study runs.
+fn check_study_values(file: &File, opts: &Options, checked: &mut Checked) {
+    for item in &file.items {
+        let Item::Decl(d) = item else { continue };
+        let (Some(study), Some(body)) = (&d.name, &d.body) else {
+            continue;
+        };
+        if d.keyword.name != "study" {
+            continue;
+        }
+        for vary in body.blocks().filter(|b| b.kind.name == "vary") {
+            for fl in vary.body.fields() {
+                let Value::List(items, _) = &fl.value else {
+                    continue;
+                };
+                for it in items {
+                    let Value::Expr(e) = it else { continue };
+                    let mut c = Ctx {
+                        diags: vec![],
+                        base: opts.base_dir.clone(),
+                        output_files: vec![],
+                        study_value: Some((fl.key.name.clone(), e.clone())),
+                    };
+                    let r = c.run(file, opts);
+                    let Some(inner) = r.diagnostics.iter().find(|d| d.is_error()) else {
+                        continue;
+                    };
+                    checked.diagnostics.push(
+                        Diagnostic::error(
+                            inner.code,
+                            format!(
+                                "study `{}` sets `{}` = {}: {}",
+                                study.name,
+                                fl.key.name,
+                                dem_grammar::fmt::expr_str(e),
+                                inner.message
+                            ),
+                            e.span,
+                            "this value",
+                        )
+                        .with_label(inner.span(), "where the case cannot take it"),
+                    );
+                    checked.scene = None;
+                }
+            }
+        }
+    }
 }
 
 struct Ctx {
@@ -239,6 +297,8 @@ struct Ctx {
     /// The files the schedule's outputs write so far (normalised paths under the output
     /// folder) and where each was asked for: two outputs must not write one file.
     output_files: Vec<(String, Span)>,
+    /// A study's value for one parameter, checked as an override (`check_study_values`).
+    study_value: Option<(String, Expr)>,
 }
 
 fn decl_span(d: &Decl) -> Span {
@@ -633,6 +693,11 @@ impl Ctx {
             match dem_grammar::parse_expr(text) {
                 Ok(e) => p.override_ = Some((text.clone(), e)),
                 Err(d) => override_diags.push((text.clone(), d)),
+            }
+        }
+        if let Some((name, e)) = &self.study_value {
+            if let Some(p) = penv.params.get_mut(name.as_str()) {
+                p.override_ = Some((dem_grammar::fmt::expr_str(e), e.clone()));
             }
         }
         // Evaluate every parameter now so that errors in unused ones are reported too.
@@ -1541,6 +1606,7 @@ impl Ctx {
             laws: laws_used,
             diagnostics: std::mem::take(&mut self.diags),
             override_diagnostics: override_diags,
+            studies: studies.iter().map(|s| s.name.name.clone()).collect(),
         }
     }
 

@@ -1203,6 +1203,37 @@ fn e0606_two_outputs_write_one_file() {
     assert!(!check(&src).diagnostics.iter().any(|d| d.code == "E0606"));
 }
 
+/// A study's values are checked as `--set` would check them: a value the case cannot take
+/// is an error at the value, labelled where the case uses it; the study's name is kept.
+#[test]
+fn a_study_value_out_of_range_is_an_error_at_the_value() {
+    let src = base_with(
+        "pair glass ~ glass { law = hertz_mindlin, restitution = 0.5, friction = 0.5 }",
+        "param e = 0.5\npair glass ~ glass { law = hertz_mindlin, restitution = e, friction = 0.5 }",
+    );
+    let src = format!(
+        "{src}study sweep {{\n    vary {{ e = [0.2, 0.5, 1.5] }}\n    measure = [kinetic_energy_final_j]\n}}\n"
+    );
+    let c = check(&src);
+    let d = expect_in(
+        &src,
+        &c,
+        "E0301",
+        "study `sweep` sets `e` = 1.5: `restitution` must be in (0, 1]; this is 1.5",
+        "1.5",
+    );
+    assert_eq!(
+        src.get(d.labels[1].span.start..d.labels[1].span.end),
+        Some("e")
+    );
+    assert!(c.scene.is_none());
+    // In range: the case checks clean and names its study.
+    let ok = src.replace("1.5]", "0.8]");
+    let c = check(&ok);
+    assert!(c.diagnostics.is_empty(), "{}", listing(&ok, &c));
+    assert_eq!(c.studies, vec!["sweep".to_string()]);
+}
+
 /// An output path is relative to the output folder and stays in it.
 #[test]
 fn e0207_an_output_path_outside_the_output_folder() {
