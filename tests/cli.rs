@@ -537,7 +537,7 @@ fn bench_of_the_law_variants_reports_jit_and_native() {
         "1",
     ]);
     assert!(
-        stdout.contains("60 particles, 150 steps, 1 threads")
+        stdout.contains("60 particles, 150 steps, 1 thread,")
             && stdout.contains("(the variants interleaved in slices of 100 steps)"),
         "{stdout}"
     );

@@ -2965,9 +2965,11 @@ impl Ctx {
                     "too many steps",
                 ));
             } else if end > 0.0 {
-                // The engine takes ⌈end/dt − 10⁻⁶⌉ steps (`Simulation::run_schedule`).
+                // The engine takes ⌈end/dt − 10⁻⁶⌉ steps (`Simulation::run_schedule`); said
+                // when that runs more than 1 % past the end (a run of under a hundred steps:
+                // longer ones end within a step, which no result notices).
                 let steps = (end / x - 1e-6).ceil().max(0.0);
-                if (steps * x - end).abs() > 1e-6 * x {
+                if steps * x - end > 0.01 * end {
                     let d = Diagnostic::warning(
                         "W0202",
                         format!(

@@ -1400,8 +1400,9 @@ fn w0201_event_after_the_end() {
     );
 }
 
-/// A run that is not a whole number of steps is rounded up to one: said, with the run and
-/// the time step labelled and the figures in six digits.
+/// A run that is not a whole number of steps is rounded up to one: said when that runs more
+/// than 1 % past the end, with the run and the time step labelled and the figures in six
+/// digits.
 #[test]
 fn w0202_run_not_a_whole_number_of_steps() {
     let src = base_with("run 0.1 s", "run 10 us");
@@ -1419,7 +1420,10 @@ fn w0202_run_not_a_whole_number_of_steps() {
     let src = base_with("run 0.1 s", "run 1 ms");
     let src = replace(&src, "param dt = 10 us", "param dt = 1 s");
     expect_warning(&src, "W0202", "it runs 1 step, to 1 s", "run 1 ms");
-    // Sums of runs that are whole numbers of steps, up to rounding, are fine.
+    // Sums of runs that are whole numbers of steps, up to rounding, are fine, and so is a
+    // long run that ends within a step of its end (under 1 %).
     let src = base_with("run 0.1 s", "run 0.1 s\n    run 0.2 s");
+    assert!(!check(&src).diagnostics.iter().any(|d| d.code == "W0202"));
+    let src = replace(&src, "param dt = 10 us", "param dt = 7 us");
     assert!(!check(&src).diagnostics.iter().any(|d| d.code == "W0202"));
 }

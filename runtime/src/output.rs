@@ -193,6 +193,18 @@ fn put3(v: Vec3, out: &mut Vec<u8>) {
     v.z.put(out);
 }
 
+/// A simulated time as an output writes it: to 12 significant digits, so that step × dt
+/// reads `0.003`, not `0.0029999999999999996` (the last bits are the rounding of the product,
+/// not information; a time step of at least 10⁻¹² of the time keeps consecutive frames
+/// apart).
+pub fn time_text(t: f64) -> String {
+    if !t.is_finite() {
+        return format!("{t}");
+    }
+    let r: f64 = format!("{t:.11e}").parse().unwrap_or(t);
+    format!("{r}")
+}
+
 fn pvd_text(entries: &[(f64, String)]) -> String {
     let mut pvd = String::from(
         "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n<Collection>\n",
@@ -200,7 +212,8 @@ fn pvd_text(entries: &[(f64, String)]) -> String {
     for (t, f) in entries {
         let _ = writeln!(
             pvd,
-            "<DataSet timestep=\"{t}\" group=\"\" part=\"0\" file=\"{}\"/>",
+            "<DataSet timestep=\"{}\" group=\"\" part=\"0\" file=\"{}\"/>",
+            time_text(*t),
             xml_escape(f)
         );
     }
@@ -680,7 +693,14 @@ impl CsvRecord {
         let row: Vec<String> = self
             .quantities
             .iter()
-            .map(|q| format!("{}", stats.quantity(q).unwrap_or(f64::NAN)))
+            .map(|q| {
+                let v = stats.quantity(q).unwrap_or(f64::NAN);
+                if q == "time" {
+                    time_text(v)
+                } else {
+                    format!("{v}")
+                }
+            })
             .collect();
         self.text.push_str(&row.join(","));
         self.text.push('\n');
@@ -714,6 +734,19 @@ mod tests {
     use super::*;
 
     /// The test vectors of RFC 4648 §10.
+    /// Times are written to 12 significant digits: the products of whole steps and a time
+    /// step read as the decimals they stand for.
+    #[test]
+    fn times_read_as_their_decimals() {
+        let dt = 10.0 * 1e-6;
+        assert_eq!(format!("{}", 300.0 * dt), "0.0029999999999999996");
+        assert_eq!(time_text(300.0 * dt), "0.003");
+        assert_eq!(time_text(1.0 * dt), "0.00001");
+        assert_eq!(time_text(0.0), "0");
+        assert_eq!(time_text(123.456789012345), "123.456789012");
+        assert_eq!(time_text(f64::NAN), "NaN");
+    }
+
     #[test]
     fn base64_matches_rfc_4648() {
         for (raw, enc) in [

@@ -436,11 +436,12 @@ fn three(with_leaver: bool) -> Simulation {
         moving_from_start: false,
         remove_at: None,
     });
+    // Placed above the floor (the engine refuses particles behind a wall), then moved.
     sc.groups.push(lattice_group(
         0,
         0,
         Aabb {
-            min: [-0.01; 3],
+            min: [-0.01, -0.01, -0.004],
             max: [0.01; 3],
         },
         4e-3,
@@ -708,8 +709,9 @@ fn two_ellipsoids(with_leaver: bool) -> Simulation {
             semi_axes: [2e-3, 1e-3, 1e-3],
         },
     });
+    // Above the floor (the engine refuses particles behind a wall), then moved.
     let region = Aabb {
-        min: [-0.01; 3],
+        min: [-0.01, -0.01, -0.004],
         max: [0.01; 3],
     };
     sc.groups.push(lattice_group(0, 0, region, 5e-3, 1e-3, 1));
