@@ -2840,7 +2840,7 @@ impl Ctx {
         let time = |c: &mut Ctx, e: &Expr, what: &str, lo: Bound| -> Option<f64> {
             match eval(e, env) {
                 Ok(CVal::Num(x, d)) if d == TIME || (x == 0.0 && d.is_none()) => {
-                    check_range(what, x, lo, Bound::None, e.span, &mut c.diags)?;
+                    check_range(what, (x, TIME), lo, Bound::None, e.span, &mut c.diags)?;
                     Some(x)
                 }
                 Ok(CVal::Num(_, d)) => {

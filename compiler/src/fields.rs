@@ -241,7 +241,7 @@ impl<'a> Fields<'a> {
                 return None;
             }
         };
-        check_range(key, x, lo, hi, span, diags)?;
+        check_range(key, (x, dim), lo, hi, span, diags)?;
         Some(x)
     }
 
@@ -435,7 +435,7 @@ pub fn wrong_dim(key: &str, what: &str, want: Dim, got: Dim, span: Span) -> Diag
 /// Checks `lo ≤/< x ≤/< hi`.
 pub fn check_range(
     key: &str,
-    x: f64,
+    (x, dim): (f64, Dim),
     lo: Bound,
     hi: Bound,
     span: Span,
@@ -475,7 +475,15 @@ pub fn check_range(
     };
     diags.push(Diagnostic::error(
         "E0301",
-        format!("`{key}` must be {range}; this is {}", fmt_num(x)),
+        format!(
+            "`{key}` must be {range}; this is {}{}",
+            fmt_num(x),
+            if dim == Dim::NONE {
+                String::new()
+            } else {
+                format!(" {}", dim.si())
+            }
+        ),
         span,
         "out of range",
     ));

@@ -670,7 +670,13 @@ fn e0301_out_of_range() {
         "0.7",
     );
     let src = base_with("radius = 1 mm", "radius = -1 mm");
-    expect(&src, "E0301", "`radius` must be positive", "-1 mm");
+    // The value in SI, with its unit.
+    expect(
+        &src,
+        "E0301",
+        "`radius` must be positive; this is -0.001 m",
+        "-1 mm",
+    );
     let src = base_with("max = (60, 60, 300) mm", "max = (60, 0, 300) mm");
     expect(
         &src,
