@@ -121,7 +121,18 @@ pub fn probe(
         let mut steps = 0;
         let mut max_overlap: f64 = 0.0;
         while steps < limit && t.elapsed().as_secs_f64() < max_secs {
-            sim.step().map_err(|e| e.to_string())?;
+            // An instability is told with its likely cause, as `dem run` tells it.
+            sim.step().map_err(|e| match e {
+                dem_runtime::RuntimeError::Unstable { step, time, what } => {
+                    let f = dem_runtime::monitor::Failure::new(what, step, time);
+                    format!(
+                        "unstable at step {step} (t = {time:.4e} s): {}; likely cause: {}",
+                        f.message,
+                        dem_compiler::plan::diagnose(scene, dt, &f)
+                    )
+                }
+                e => e.to_string(),
+            })?;
             steps += 1;
             if steps % 10 == 0 || steps == limit {
                 max_overlap = max_overlap.max(sim.stats().max_overlap_ratio);

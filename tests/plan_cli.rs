@@ -182,6 +182,29 @@ fn a_broken_case_is_not_planned() {
     assert_eq!(out.status.code(), Some(1));
 }
 
+/// A probe that blows up says why, as `dem run` does: the likely cause (here a time step
+/// eight times the Rayleigh time) and the fix.
+#[test]
+fn an_unstable_probe_names_its_likely_cause() {
+    let src = case("1 ms").replace("young = 50 MPa", "young = 5 MPa");
+    let dir = tmp("unstable");
+    let f = dir.join("u.dem");
+    std::fs::write(&f, src).expect("write");
+    let out = dem()
+        .args(["plan", "--threads", "1"])
+        .arg(&f)
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("error: the scene cannot run: unstable at step")
+            && err.contains("likely cause: dt is")
+            && err.contains("the Rayleigh time of material glass"),
+        "{err}"
+    );
+}
+
 /// Ellipsoids with polyhedra (error E0307 before the smooth–polyhedron kernel): the case
 /// plans, the mixed pair names its kernel, and the probe runs the engine on the mixed scene.
 #[test]
