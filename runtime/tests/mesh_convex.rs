@@ -574,3 +574,52 @@ fn polyhedra_meet_a_convex_mesh_as_the_separating_axis_test() {
         "faces, edges, vertices: {seen:?}"
     );
 }
+
+/// A cube resting flat on an open plate with its centre past the plate's edge: the face
+/// contact's point lies over the plate (the mean of the cube's vertices that are both below
+/// the plane and over the patch), so that the weight tips the cube about the edge. Before,
+/// the point was the mean of all four bottom vertices, under the cube's centre, and a cube
+/// hanging mostly over the edge never tipped. Flat on the middle of the plate, the point is
+/// still under the centre.
+#[test]
+fn a_cube_over_the_rim_of_a_plate_is_held_only_over_the_plate() {
+    use dem_runtime::geometry::mesh_convex::{feature_contacts, one_per_surface, PolyBody};
+    let corners = [
+        Vec3::new(0.0, 0.0, 0.0),
+        Vec3::new(1.0, 0.0, 0.0),
+        Vec3::new(1.0, 1.0, 0.0),
+        Vec3::new(0.0, 1.0, 0.0),
+    ];
+    let mesh = TriMesh::new(vec![
+        [corners[0], corners[1], corners[2]],
+        [corners[0], corners[2], corners[3]],
+    ])
+    .unwrap();
+    let hull = ConvexPolyhedron::from_points(&points(&cube_vertices(0.1))).unwrap();
+    let cube = Polytope::from_hull(&hull, hull.centroid(), Quat::IDENTITY).unwrap();
+    let half = cube.vertices.iter().fold(0.0f64, |m, v| m.max(v.x.abs()));
+    let depth = 1e-3 * half;
+    let contact_at = |x: f64| {
+        let body = PolyBody::new(&cube, Vec3::new(x, 0.5, half - depth), Quat::IDENTITY);
+        let mut all = Vec::new();
+        feature_contacts(&mesh, &body, cube.bounding_radius, &mut all);
+        let mut found = Vec::new();
+        one_per_surface(&mut all, cube.bounding_radius, &mut found);
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert_eq!(found[0].feature, MeshFeature::Face);
+        assert!((found[0].distance + depth).abs() < 1e-12, "{found:?}");
+        found[0].point
+    };
+    // Centre 0.3 of the half width past the edge x = 1: only the two vertices at
+    // x = 1.3 h − h lie over the plate.
+    let x = 1.0 + 0.3 * half;
+    let p = contact_at(x);
+    assert!(p.x <= 1.0 + 1e-12, "{p:?}");
+    assert!((p.x - (x - half)).abs() < 1e-12, "{p:?}");
+    // Over the middle: under the centre.
+    let p = contact_at(0.5);
+    assert!(
+        (p.x - 0.5).abs() < 1e-12 && (p.y - 0.5).abs() < 1e-12,
+        "{p:?}"
+    );
+}

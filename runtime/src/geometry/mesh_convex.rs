@@ -218,6 +218,10 @@ fn search<B: MeshBody + ?Sized>(mesh: &TriMesh, a: &B, outer: f64, sc: &mut Scra
             })
         };
         if a.meets(n, hit, &in_patch) {
+            let hit = PlaneHit {
+                point: a.patch_point(n, hit, &in_patch),
+                ..hit
+            };
             sc.found.push(face_contact(mesh, t, n, hit));
         }
     }
@@ -360,6 +364,11 @@ pub trait MeshBody {
     /// its support there lies over the face's patch (`in_patch`, for points of the plane) and
     /// it truly meets the plane there.
     fn meets(&self, n: Vec3, hit: PlaneHit, in_patch: &dyn Fn(Vec3) -> bool) -> bool;
+    /// The contact point of a face contact `hit` (see [`MeshBody::meets`]) on the patch
+    /// `in_patch` bounds: by default `hit.point`.
+    fn patch_point(&self, _n: Vec3, hit: PlaneHit, _in_patch: &dyn Fn(Vec3) -> bool) -> Vec3 {
+        hit.point
+    }
     /// Whether its support along a direction can be a set (a polyhedron's face or edge).
     fn support_set(&self) -> bool {
         false
@@ -570,6 +579,27 @@ impl MeshBody for PolyBody<'_> {
             let d = n.dot(*v - p0);
             d <= lo + self.tol && in_patch(*v - n * d)
         })
+    }
+
+    /// The vertices below the plane that lie over the patch, averaged by depth; all those
+    /// below it when none does. *Why:* a polyhedron reaching past the patch's rim (a cube
+    /// hanging over a mesh's edge) is held only where it lies over the patch; the mean of
+    /// every vertex below the plane put the contact under its centre, so it never tipped.
+    fn patch_point(&self, n: Vec3, hit: PlaneHit, in_patch: &dyn Fn(Vec3) -> bool) -> Vec3 {
+        let p0 = hit.foot;
+        let (mut sw, mut sp) = (0.0, Vec3::ZERO);
+        for v in &self.verts {
+            let d = n.dot(*v - p0);
+            if d < 0.0 && in_patch(*v - n * d) {
+                sw -= d;
+                sp += (*v - n * (0.5 * d)) * -d;
+            }
+        }
+        if sw > 0.0 {
+            sp / sw
+        } else {
+            hit.point
+        }
     }
 
     fn support_set(&self) -> bool {
