@@ -2185,9 +2185,16 @@ impl Ctx {
                         &[],
                         &mut self.diags,
                     );
+                    // A cylinder turns about its own axis unless told otherwise (a drum
+                    // away from the world origin would orbit it); other walls about the
+                    // world origin.
+                    let own_axis = match &geom {
+                        Some(WallKind::Cylinder { center, .. }) => *center,
+                        _ => [0.0; 3],
+                    };
                     let origin = mf
                         .vec3("origin", LENGTH, None, env, &mut self.diags)
-                        .unwrap_or([0.0; 3]);
+                        .unwrap_or(own_axis);
                     let axis = self.axis(&mf, env);
                     self.no_hertz_for_turns(&mf, "speed");
                     let speed = mf.num(

@@ -380,6 +380,32 @@ fn e0111_reads_as_english_and_helps_with_writable_units() {
     );
 }
 
+/// A rotating cylinder turns about its own axis unless an `origin` is given (a drum away
+/// from the world origin would orbit it); a plane still turns about the world origin.
+#[test]
+fn a_rotating_cylinder_turns_about_its_own_axis_by_default() {
+    use dem_runtime::scene::Motion;
+    let origin_of = |wall: &str| {
+        let src = base_plus(wall);
+        let c = check(&src);
+        let listed = listing(&src, &c);
+        let scene = c.scene.unwrap_or_else(|| panic!("{listed}"));
+        match scene.walls.last().and_then(|w| w.motion.clone()) {
+            Some(Motion::Rotate { origin, .. }) => origin,
+            other => panic!("{other:?}"),
+        }
+    };
+    let o = origin_of("wall drum = cylinder { center = (30, 30, 150) mm, axis = z, radius = 29 mm, material = glass, motion = rotate { axis = z, speed = 30 rpm } }");
+    assert!(
+        (o[0] - 0.03).abs() < 1e-15 && (o[1] - 0.03).abs() < 1e-15 && (o[2] - 0.15).abs() < 1e-15,
+        "{o:?}"
+    );
+    let o = origin_of("wall drum = cylinder { center = (30, 30, 150) mm, axis = z, radius = 29 mm, material = glass, motion = rotate { origin = (0, 0, 0) mm, axis = z, speed = 30 rpm } }");
+    assert_eq!(o, [0.0; 3]);
+    let o = origin_of("wall paddle = plane { point = (30, 30, 10) mm, normal = (1, 0, 0), material = glass, motion = rotate { axis = z, speed = 30 rpm } }");
+    assert_eq!(o, [0.0; 3]);
+}
+
 /// `Hz` in an angular speed would silently be rad/s (2π times slower than one turn a
 /// second): refused where it is written, in a wall's rotation and in particles' spin.
 #[test]
