@@ -122,6 +122,14 @@ struct ParamEnv<'a> {
 pub const MAX_PARAM_DEPTH: usize = 16;
 
 impl Env for ParamEnv<'_> {
+    fn param_expr(&self, name: &str) -> Option<(&Expr, bool)> {
+        let p = self.params.get(name)?;
+        match &p.override_ {
+            Some((_, e)) => Some((e, true)),
+            None => p.expr.map(|e| (e, false)),
+        }
+    }
+
     fn lookup(&self, id: &Ident) -> Option<Result<CVal, Diagnostic>> {
         if let Some(v) = self.extra.borrow().get(&id.name) {
             return Some(Ok(v.clone()));
@@ -1013,7 +1021,7 @@ impl Ctx {
             let volume = shape.map(|s| shape_volume[s]).unwrap_or(0.0);
             let placement = self.placement(&f, &dom, radius, volume, &penv, &mut total);
             let velocity = self.vector_init(&f, "velocity", VELOCITY, &penv);
-            self.no_hertz_for_turns(&f, "angular_velocity");
+            self.no_hertz_for_turns(&f, "angular_velocity", &penv);
             let angular_velocity = self.vector_init(&f, "angular_velocity", FREQ, &penv);
             let orientation = self.orientation(&f, &penv);
             if let (Some(shape), Some(material), Some(placement)) = (shape, material, placement) {
@@ -2196,7 +2204,7 @@ impl Ctx {
                         .vec3("origin", LENGTH, None, env, &mut self.diags)
                         .unwrap_or(own_axis);
                     let axis = self.axis(&mf, env);
-                    self.no_hertz_for_turns(&mf, "speed");
+                    self.no_hertz_for_turns(&mf, "speed", env);
                     let speed = mf.num(
                         "speed",
                         FREQ,
@@ -2559,19 +2567,58 @@ impl Ctx {
     /// always means one turn a second (2π rad/s); the SI brochure keeps the hertz for
     /// periodic phenomena and rad/s for angular velocity (BIPM, SI Brochure, 9th ed., 2019,
     /// Table 4 and its notes).
-    fn no_hertz_for_turns(&mut self, f: &Fields, key: &str) {
-        for u in f.unit_factors(key) {
-            if u.symbol.ends_with("Hz") {
-                self.err(
+    fn no_hertz_for_turns(&mut self, f: &Fields, key: &str, env: &dyn Env) {
+        let hertz = |u: &UnitFactor| u.symbol.ends_with("Hz");
+        let help = "write `rpm` or `rad/s`: one turn a second is `60 rpm` or `6.2832 rad/s`";
+        for u in f.unit_factors(key).into_iter().filter(|u| hertz(u)) {
+            self.err(
+                Diagnostic::error(
+                    "E0120",
+                    format!("`{key}` is an angular speed: `{}` would read as radians, not turns, per second", u.symbol),
+                    u.span,
+                    "a frequency unit",
+                )
+                .with_help(help),
+            );
+        }
+        // Through parameters (and their `--set` or study values), a chain of at most
+        // MAX_PARAM_DEPTH names, each looked at once.
+        let Some(value_span) = f.get(key).map(|fl| fl.value.span()) else {
+            return;
+        };
+        let mut todo: Vec<(String, usize)> = f.names_in(key).into_iter().map(|n| (n, 0)).collect();
+        let mut seen: Vec<String> = vec![];
+        while let Some((name, depth)) = todo.pop() {
+            if depth >= MAX_PARAM_DEPTH || seen.contains(&name) {
+                continue;
+            }
+            seen.push(name.clone());
+            let Some((e, overridden)) = env.param_expr(&name) else {
+                continue;
+            };
+            let (mut units, mut names) = (vec![], vec![]);
+            crate::fields::expr_parts(e, &mut units, &mut names);
+            if let Some(u) = units.into_iter().find(|u| hertz(u)) {
+                let d = if overridden {
                     Diagnostic::error(
                         "E0120",
-                        format!("`{key}` is an angular speed: `{}` would read as radians, not turns, per second", u.symbol),
+                        format!("`{key}` is an angular speed, and the value given to parameter `{name}` is in `{}`, which would read as radians, not turns, per second", u.symbol),
+                        value_span,
+                        format!("`{name}` is set in `{}`", u.symbol),
+                    )
+                } else {
+                    Diagnostic::error(
+                        "E0120",
+                        format!("`{key}` is an angular speed, and parameter `{name}` is written in `{}`, which would read as radians, not turns, per second", u.symbol),
                         u.span,
                         "a frequency unit",
                     )
-                    .with_help("write `rpm` or `rad/s`: one turn a second is `60 rpm` or `6.2832 rad/s`"),
-                );
+                    .with_label(value_span, format!("`{name}` used as an angular speed"))
+                };
+                self.err(d.with_help(help));
+                return;
             }
+            todo.extend(names.into_iter().map(|n| (n.name.clone(), depth + 1)));
         }
     }
 
@@ -2588,7 +2635,7 @@ impl Ctx {
                     &mut self.diags,
                 );
                 if dim == FREQ {
-                    self.no_hertz_for_turns(&rf, "amplitude");
+                    self.no_hertz_for_turns(&rf, "amplitude", env);
                 }
                 let unit = if dim == FREQ {
                     "rad/s".into()

@@ -43,6 +43,11 @@ pub trait Env {
     fn lookup(&self, name: &Ident) -> Option<Result<CVal, Diagnostic>>;
     /// Names the environment defines, for suggestions.
     fn names(&self) -> Vec<String>;
+    /// The expression a parameter's value comes from, and whether it is an override
+    /// (`--set` or a study's value, whose spans are not in the case file).
+    fn param_expr(&self, _name: &str) -> Option<(&Expr, bool)> {
+        None
+    }
 }
 
 /// An environment with no names (only `pi`, `true`, `false`).

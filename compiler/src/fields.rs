@@ -128,6 +128,19 @@ impl<'a> Fields<'a> {
         out
     }
 
+    /// The names (parameters, or anything else) written in field `key`'s value.
+    pub fn names_in(&self, key: &str) -> Vec<String> {
+        let (mut units, mut names) = (Vec::new(), Vec::new());
+        if let Some(Field {
+            value: Value::Expr(e),
+            ..
+        }) = self.get(key)
+        {
+            expr_parts(e, &mut units, &mut names);
+        }
+        names.into_iter().map(|n| n.name.clone()).collect()
+    }
+
     /// Blocks of a kind.
     pub fn blocks(&self, kind: &'a str) -> impl Iterator<Item = &'a Block> + 'a {
         self.body.blocks().filter(move |b| b.kind.name == kind)
@@ -623,38 +636,47 @@ pub fn to_tuple(
 
 /// The unit factors written anywhere in `e`.
 fn expr_units<'a>(e: &'a Expr, out: &mut Vec<&'a UnitFactor>) {
+    let mut names = Vec::new();
+    expr_parts(e, out, &mut names);
+}
+
+/// The unit factors and the names written anywhere in `e`.
+pub fn expr_parts<'a>(e: &'a Expr, units: &mut Vec<&'a UnitFactor>, names: &mut Vec<&'a Ident>) {
     match &e.kind {
-        ExprKind::Number { unit, .. } => out.extend(unit.iter().flat_map(|u| &u.factors)),
+        ExprKind::Number { unit, .. } => units.extend(unit.iter().flat_map(|u| &u.factors)),
         ExprKind::Tuple { items, unit, .. } => {
             for i in items {
-                expr_units(i, out);
+                expr_parts(i, units, names);
             }
-            out.extend(unit.iter().flat_map(|u| &u.factors));
+            units.extend(unit.iter().flat_map(|u| &u.factors));
         }
         ExprKind::Paren { inner, unit } => {
-            expr_units(inner, out);
-            out.extend(unit.iter().flat_map(|u| &u.factors));
+            expr_parts(inner, units, names);
+            units.extend(unit.iter().flat_map(|u| &u.factors));
         }
         ExprKind::Call { args, .. } => {
             for a in args {
-                expr_units(&a.value, out);
+                expr_parts(&a.value, units, names);
             }
         }
-        ExprKind::Unary { expr, .. } | ExprKind::Member { expr, .. } => expr_units(expr, out),
+        ExprKind::Unary { expr, .. } | ExprKind::Member { expr, .. } => {
+            expr_parts(expr, units, names)
+        }
         ExprKind::Binary { lhs, rhs, .. } => {
-            expr_units(lhs, out);
-            expr_units(rhs, out);
+            expr_parts(lhs, units, names);
+            expr_parts(rhs, units, names);
         }
         ExprKind::If {
             branches,
             otherwise,
         } => {
             for (c, v) in branches {
-                expr_units(c, out);
-                expr_units(v, out);
+                expr_parts(c, units, names);
+                expr_parts(v, units, names);
             }
-            expr_units(otherwise, out);
+            expr_parts(otherwise, units, names);
         }
-        ExprKind::Str(_) | ExprKind::Var(_) => {}
+        ExprKind::Var(id) => names.push(id),
+        ExprKind::Str(_) => {}
     }
 }

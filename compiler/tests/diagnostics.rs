@@ -430,6 +430,35 @@ fn e0120_hertz_for_an_angular_speed() {
         "shape = bead, material = glass, angular_velocity = random { amplitude = 5 Hz, seed = 1 }",
     );
     expect(&src, "E0120", "`amplitude` is an angular speed", "Hz");
+    // Through a parameter, and through a `--set` value given to one.
+    let drum = "wall drum = cylinder { center = (30, 30, 150) mm, axis = z, radius = 29 mm, material = glass, motion = rotate { axis = z, speed = spin } }";
+    let src = base_plus(&format!("param spin = 2 * turn\nparam turn = 5 Hz\n{drum}"));
+    let d = expect(
+        &src,
+        "E0120",
+        "`speed` is an angular speed, and parameter `turn` is written in `Hz`",
+        "Hz",
+    );
+    assert_eq!(
+        src.get(d.labels[1].span.start..d.labels[1].span.end),
+        Some("spin")
+    );
+    let src = base_plus(&format!("param spin = 30 rpm\n{drum}"));
+    assert!(!check(&src).diagnostics.iter().any(|d| d.code == "E0120"));
+    let c = check_with(
+        &src,
+        &Options {
+            overrides: vec![("spin".into(), "0.5 Hz".into())],
+            ..Default::default()
+        },
+    );
+    expect_in(
+        &src,
+        &c,
+        "E0120",
+        "the value given to parameter `spin` is in `Hz`",
+        "spin",
+    );
     // rpm and rad/s are fine.
     let src = base_plus(
         "wall drum = cylinder { center = (30, 30, 150) mm, axis = z, radius = 29 mm, material = glass, motion = rotate { axis = z, speed = 60 rpm } }",
