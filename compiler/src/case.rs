@@ -1019,7 +1019,19 @@ impl Ctx {
             }
             let radius = shape.map(|s| shape_radius[s]).unwrap_or(0.0);
             let volume = shape.map(|s| shape_volume[s]).unwrap_or(0.0);
-            let placement = self.placement(&f, &dom, radius, volume, &penv, &mut total);
+            // Whether `radius` is the engine's bounding radius exactly (a clump's is taken
+            // about its frame's origin here, the engine's about its centre of mass; a
+            // polyhedron's about its vertices' centroid, the engine's about its volume's).
+            let exact_bound = shape.is_some_and(|s| {
+                matches!(
+                    out_shapes[s].kind,
+                    ShapeKind::Sphere { .. }
+                        | ShapeKind::Ellipsoid { .. }
+                        | ShapeKind::Superquadric { .. }
+                )
+            });
+            let placement =
+                self.placement(&f, &dom, (radius, exact_bound), volume, &penv, &mut total);
             let velocity = self.vector_init(&f, "velocity", VELOCITY, &penv);
             self.no_hertz_for_turns(&f, "angular_velocity", &penv);
             let angular_velocity = self.vector_init(&f, "angular_velocity", FREQ, &penv);
@@ -2356,7 +2368,7 @@ impl Ctx {
         &mut self,
         f: &Fields,
         dom: &Domain,
-        radius: f64,
+        (radius, exact_bound): (f64, bool),
         volume: f64,
         env: &dyn Env,
         total: &mut u64,
@@ -2424,13 +2436,25 @@ impl Ctx {
                         .with_help("reduce `count` or `spacing`, or enlarge the region or the domain"));
                     return None;
                 }
-                if spacing < 2.0 * radius * (1.0 - 1e-12) {
+                // The engine refuses this (`Simulation::place_initial`): a site holds any
+                // orientation only when the bounding spheres clear each other. Where the
+                // radius here is the engine's exactly, so is the refusal; else a warning.
+                if spacing < 2.0 * radius * (1.0 - 1e-12) && count > 1 {
                     let span = pf
                         .get("spacing")
                         .map(|f| f.value.span())
                         .unwrap_or(b.kind.span);
-                    self.err(Diagnostic::warning("W0101", format!("lattice spacing {} mm is less than the particle size {} mm: particles start overlapping", fmt_num(spacing * 1e3), fmt_num(2.0 * radius * 1e3)), span, "overlapping start")
-                        .with_help("overlapping particles fly apart at the first step; use a spacing of at least the particle diameter"));
+                    let help = format!(
+                        "use a spacing of at least {} mm (and a margin of at least half that)",
+                        fmt_num(2.0 * radius * 1e3)
+                    );
+                    if exact_bound {
+                        self.err(Diagnostic::error("E0303", format!("lattice spacing {} mm is less than the particle's bounding diameter {} mm: particles would start overlapping", fmt_num(spacing * 1e3), fmt_num(2.0 * radius * 1e3)), span, "overlapping start")
+                            .with_help(help));
+                        return None;
+                    }
+                    self.err(Diagnostic::warning("W0101", format!("lattice spacing {} mm is less than the particle size {} mm: particles may start overlapping, and `run` refuses a spacing below the bounding diameter about the centre of mass", fmt_num(spacing * 1e3), fmt_num(2.0 * radius * 1e3)), span, "overlapping start")
+                        .with_help(help));
                 }
                 Some(Placement::Lattice {
                     region,
@@ -2452,15 +2476,28 @@ impl Ctx {
                     .unwrap_or(1);
                 let (count, region) = (count?, region?);
                 if b.kind.name == "random" {
+                    // The engine places non-overlapping bounding spheres (any orientation
+                    // then fits), so the jamming limit is on their volume, not the shape's
+                    // (where the radius here is the engine's; else on the shape's volume).
                     let rv: f64 = (0..3).map(|i| region.max[i] - region.min[i]).product();
-                    let frac = count as f64 * volume / rv;
+                    let bounding = if exact_bound {
+                        4.0 / 3.0 * std::f64::consts::PI * radius.powi(3)
+                    } else {
+                        volume
+                    };
+                    let frac = count as f64 * bounding / rv;
                     if frac > RSA_JAMMING {
                         let span = pf
                             .get("count")
                             .map(|f| f.value.span())
                             .unwrap_or(b.kind.span);
-                        self.err(Diagnostic::error("E0303", format!("{count} particles would fill {:.0} % of the region; random placement jams at 38 %", frac * 100.0), span, "cannot be placed")
-                            .with_help("random sequential addition stops near a volume fraction of 0.384 (Torquato et al. 2006): use `pour`, a lattice, or a larger region"));
+                        let what = if bounding > volume * (1.0 + 1e-9) {
+                            "particles' bounding spheres"
+                        } else {
+                            "particles"
+                        };
+                        self.err(Diagnostic::error("E0303", format!("{count} {what} would fill {:.0} % of the region; random placement jams at 38 %", frac * 100.0), span, "cannot be placed")
+                            .with_help("random sequential addition stops near a volume fraction of 0.384 (Torquato et al. 2006), and places each particle's bounding sphere clear of the others: use `pour`, a lattice, or a larger region"));
                         return None;
                     }
                     Some(Placement::Random {

@@ -1431,16 +1431,51 @@ fn w0004_no_particles() {
     assert!(!d.is_error());
 }
 
+/// A lattice tighter than the particles' bounding diameter is an error, as the engine
+/// refuses it (W0101 before, which `check` passed and `run` refused); random placement is
+/// limited on the bounding spheres' volume, which the engine keeps apart.
 #[test]
-fn w0101_overlapping_lattice() {
+fn e0303_overlapping_lattice_and_random_fill_of_bounding_spheres() {
     let src = base_with("spacing = 2.2 mm", "spacing = 1.5 mm");
-    let d = expect_warning(
+    let d = expect(
         &src,
-        "W0101",
-        "lattice spacing 1.5 mm is less than the particle size 2 mm",
+        "E0303",
+        "lattice spacing 1.5 mm is less than the particle's bounding diameter 2 mm",
         "1.5 mm",
     );
-    assert!(help(&d).contains("diameter"));
+    assert!(help(&d).contains("at least 2 mm"));
+    // A clump's size here is about its frame's origin, not its centre of mass as `run`'s:
+    // a warning.
+    let src = base_with("spacing = 2.2 mm", "spacing = 3 mm").replace(
+        "shape bead = sphere { radius = 1 mm }",
+        "shape bead = clump { sphere { center = (0, 0, 0) mm, radius = 1 mm }, sphere { center = (1, 0, 0) mm, radius = 1 mm } }",
+    );
+    expect_warning(
+        &src,
+        "W0101",
+        "lattice spacing 3 mm is less than the particle size 4 mm",
+        "3 mm",
+    );
+    // Ellipsoids of 3 : 1 : 1 at 20 % of their volume are 60 % of their bounding spheres'.
+    let src = base_with(
+        "shape bead = sphere { radius = 1 mm }",
+        "shape bead = ellipsoid { semi_axes = (3, 1, 1) mm }",
+    );
+    let n = (0.2 * 0.06 * 0.06 * 0.3 / (4.0 / 3.0 * std::f64::consts::PI * 3e-9)) as u64;
+    let src = base_with(
+        "lattice { spacing = 2.2 mm, margin = 1.1 mm, count = count }",
+        &format!("random {{ count = {n}, seed = 1 }}"),
+    );
+    let src = src.replace(
+        "shape bead = sphere { radius = 1 mm }",
+        "shape bead = ellipsoid { semi_axes = (3, 1, 1) mm }",
+    );
+    expect(
+        &src,
+        "E0303",
+        "particles' bounding spheres would fill",
+        &n.to_string(),
+    );
 }
 
 #[test]
