@@ -140,7 +140,11 @@ pub fn probe(
         }
         let wall = t.elapsed().as_secs_f64();
         let stats = sim.stats();
-        max_overlap = max_overlap.max(stats.max_overlap_ratio);
+        // Every evaluation's, the start's included (a particle created in a wall is pushed
+        // out within a few steps, between two of the samples above).
+        max_overlap = max_overlap
+            .max(stats.max_overlap_ratio)
+            .max(sim.max_overlap_seen());
         let per_step = wall / steps.max(1) as f64;
         // Before the frame text below is built: the probe writes no frames.
         let peak = peak_rss();

@@ -302,3 +302,57 @@ schedule {
     );
     assert_no_non_finite(&r.out);
 }
+
+/// A sphere created 25 % of its radius into a floor: the energy stored in that overlap is
+/// released at the first step, which the energy monitor sees as growth without a source.
+/// The diagnosis names the start's overlap (it blamed the contact law before), and `dem
+/// plan`'s probe reports it (W0306; it sampled the overlap only after the sphere had been
+/// pushed out).
+#[test]
+fn a_particle_created_inside_a_wall_is_named_as_such() {
+    let case = r#"case inside
+gravity = (0, 0, -9.81) m/s^2
+material rock { density = 2600 kg/m^3, young = 5 MPa, poisson = 0.25 }
+material steel { density = 7800 kg/m^3, young = 200 GPa, poisson = 0.3 }
+pair rock ~ rock { law = hertz_mindlin, restitution = 0.4, friction = 0.5 }
+pair rock ~ steel { law = hertz_mindlin, restitution = 0.4, friction = 0.3 }
+shape ball = sphere { radius = 2 mm }
+domain box { min = (-10, -10, -10) mm, max = (10, 10, 10) mm }
+wall floor = plane { point = (0, 0, 0) mm, normal = (0, 0, 1), material = steel }
+particles c {
+    shape = ball
+    material = rock
+    lattice { spacing = 6 mm, margin = 1.5 mm, count = 1, region = box { min = (-2, -2, 0) mm, max = (2, 2, 5) mm } }
+}
+schedule {
+    dt = 20 us
+    run 10 ms
+    every 20 us: record time, kinetic_energy -> "o.csv"
+}
+"#;
+    let dir = tmp("inside");
+    let r = run(&dir, case, &[]);
+    assert_eq!(r.code, Some(3), "{}", r.stderr);
+    assert_eq!(r.summary["instability"]["cause"], "energy_growth");
+    let ratio = r.summary["instability"]["start_overlap_ratio"]
+        .as_f64()
+        .unwrap_or(0.0);
+    assert!((ratio - 0.25).abs() < 1e-9, "{ratio}");
+    assert!(
+        r.stderr
+            .contains("likely cause: particles start overlapping (each other or a wall) by up to 25 % of a radius"),
+        "{}",
+        r.stderr
+    );
+    assert_no_non_finite(&r.out);
+    let o = dem()
+        .args(["plan", "--threads", "1"])
+        .arg(dir.join("case.dem"))
+        .output()
+        .expect("runs");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("W0306") && err.contains("overlaps reached 25.0 % of a radius"),
+        "{err}"
+    );
+}

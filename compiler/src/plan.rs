@@ -910,6 +910,14 @@ pub fn diagnose(scene: &Scene, dt: f64, failure: &dem_runtime::monitor::Failure)
         );
     }
     match &failure.what {
+        Instability::EnergyGrowth { .. }
+            if at_start && failure.start_overlap_ratio > OVERLAP_WARN =>
+        {
+            format!(
+                "particles start overlapping (each other or a wall) by up to {:.0} % of a radius: the elastic energy of that overlap is released in the first steps, and the energy monitor counts only kinetic and potential energy; place them apart (spacings, margins from the walls, and a state file's units, which are metres)",
+                failure.start_overlap_ratio * 100.0
+            )
+        }
         Instability::Overlap { .. } if at_start => {
             "particles overlap from the start: the placement or the state file puts them inside each other (check spacings, radii and the file's units, which are metres)".into()
         }

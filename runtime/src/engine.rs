@@ -1787,6 +1787,7 @@ impl Simulation {
                 failure = Some(unstable(e)?);
             }
         }
+        let start_ratio = self.max_ratio_seen;
         let stop_requested = || opts.stop.as_ref().is_some_and(|f| f.load(Ordering::SeqCst));
         let times0 = self.phase_times();
         let t0 = Instant::now();
@@ -1809,7 +1810,10 @@ impl Simulation {
                 lap.charge(&mut self.times.integrate_s);
             }
             if let Some(what) = self.monitor(full, &mut watch, &mut lost_seen) {
-                failure = Some(crate::monitor::Failure::new(what, self.steps, self.time));
+                failure = Some(
+                    crate::monitor::Failure::new(what, self.steps, self.time)
+                        .with_start_overlap(start_ratio),
+                );
                 break;
             }
             self.write_outputs(&opts.out_dir, false, &mut files)?;
@@ -1849,7 +1853,10 @@ impl Simulation {
         lap.charge(&mut self.times.integrate_s);
         if failure.is_none() {
             if let Some(what) = self.monitor(true, &mut watch, &mut lost_seen) {
-                failure = Some(crate::monitor::Failure::new(what, self.steps, self.time));
+                failure = Some(
+                    crate::monitor::Failure::new(what, self.steps, self.time)
+                        .with_start_overlap(start_ratio),
+                );
             }
         }
         // After a non-finite value (a position, or a force a frame would show) the frame at
@@ -2029,6 +2036,12 @@ impl Simulation {
             }
         }
         watch.check(energy, p.len())
+    }
+
+    /// The largest overlap over radius of any force evaluation since the run began (or
+    /// since the simulation was built, outside `run_schedule`), the start included.
+    pub fn max_overlap_seen(&self) -> f64 {
+        self.max_ratio_seen
     }
 
     /// Particles lost so far (left the domain and removed).

@@ -116,6 +116,10 @@ pub struct Failure {
     pub time: f64,
     /// A sentence with the figures.
     pub message: String,
+    /// The largest overlap over radius at the run's first force evaluation (0 when unknown):
+    /// the elastic energy of a start that overlaps is released at once, which the energy
+    /// monitor sees as growth.
+    pub start_overlap_ratio: f64,
 }
 
 impl Failure {
@@ -126,6 +130,15 @@ impl Failure {
             what,
             step,
             time,
+            start_overlap_ratio: 0.0,
+        }
+    }
+
+    /// With the largest overlap over radius of the run's start.
+    pub fn with_start_overlap(self, ratio: f64) -> Failure {
+        Failure {
+            start_overlap_ratio: ratio,
+            ..self
         }
     }
 }
