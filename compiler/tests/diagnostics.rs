@@ -1457,10 +1457,6 @@ fn e0303_overlapping_lattice_and_random_fill_of_bounding_spheres() {
         "3 mm",
     );
     // Ellipsoids of 3 : 1 : 1 at 20 % of their volume are 60 % of their bounding spheres'.
-    let src = base_with(
-        "shape bead = sphere { radius = 1 mm }",
-        "shape bead = ellipsoid { semi_axes = (3, 1, 1) mm }",
-    );
     let n = (0.2 * 0.06 * 0.06 * 0.3 / (4.0 / 3.0 * std::f64::consts::PI * 3e-9)) as u64;
     let src = base_with(
         "lattice { spacing = 2.2 mm, margin = 1.1 mm, count = count }",
