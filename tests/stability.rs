@@ -356,3 +356,81 @@ schedule {
         "{err}"
     );
 }
+
+/// A cube dropped onto a free corner of an open square plate (an STL of two triangles), in
+/// eight orientations: each run ends `ok` with overlaps of a few per cent of the bounding
+/// radius (Hertz at 1.5 m/s on a 5 MPa rock: about 10 %). Before, three of the eight jumped
+/// in one step to an overlap of twice the radius, the normal pointing down: the edge or vertex
+/// sub-problem of `mesh_convex` took the direction through the cube's own top to the plate's
+/// far side, which an open plate's free edges and corners allow.
+#[test]
+fn a_cube_landing_on_a_free_corner_of_a_mesh_stays_in_range() {
+    let plate = "solid plate
+ facet normal 0 0 1
+  outer loop
+   vertex -20 -20 0
+   vertex 20 -20 0
+   vertex 20 20 0
+  endloop
+ endfacet
+ facet normal 0 0 1
+  outer loop
+   vertex -20 -20 0
+   vertex 20 20 0
+   vertex -20 20 0
+  endloop
+ endfacet
+endsolid plate
+";
+    let case = r#"case corner
+param seed = 1
+gravity = (0, 0, -9.81) m/s^2
+material rock { density = 2600 kg/m^3, young = 5 MPa, poisson = 0.25 }
+material steel { density = 7800 kg/m^3, young = 200 GPa, poisson = 0.3 }
+pair rock ~ rock { law = hertz_mindlin, restitution = 0.4, friction = 0.5 }
+pair rock ~ steel { law = hertz_mindlin, restitution = 0.4, friction = 0.3 }
+shape cube = polyhedron {
+    vertices = [(-1.5, -1.5, -1.5) mm, (1.5, -1.5, -1.5) mm, (-1.5, 1.5, -1.5) mm, (1.5, 1.5, -1.5) mm,
+                (-1.5, -1.5, 1.5) mm, (1.5, -1.5, 1.5) mm, (-1.5, 1.5, 1.5) mm, (1.5, 1.5, 1.5) mm]
+}
+domain box { min = (-30, -30, -30) mm, max = (30, 30, 30) mm }
+wall floor = mesh { file = "plate.stl", scale = 0.001, material = steel }
+particles c {
+    shape = cube
+    material = rock
+    orientation = random { seed = seed }
+    velocity = (-0.3, 0, -1.5) m/s
+    file { path = "start.txt" }
+}
+schedule {
+    dt = 20 us
+    run 10 ms
+}
+"#;
+    let dir = tmp("corner");
+    std::fs::write(dir.join("plate.stl"), plate).expect("write");
+    std::fs::write(dir.join("start.txt"), "-0.0198 -0.0198 0.0035 0 0 0\n").expect("write");
+    std::fs::write(dir.join("case.dem"), case).expect("write");
+    for seed in 1..=8 {
+        let out = dir.join(format!("out{seed}"));
+        let o = dem()
+            .args([
+                "run",
+                "--threads",
+                "1",
+                "--set",
+                &format!("seed={seed}"),
+                "--out",
+            ])
+            .arg(&out)
+            .arg(dir.join("case.dem"))
+            .output()
+            .expect("runs");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(0), "seed {seed}: {err}");
+        let text = std::fs::read_to_string(out.join("summary.json")).expect("summary.json");
+        let s: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+        let ratio = s["max_overlap_ratio"].as_f64().unwrap_or(f64::NAN);
+        assert!(ratio < 0.15, "seed {seed}: overlap {ratio}");
+    }
+}

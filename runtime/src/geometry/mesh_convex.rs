@@ -49,7 +49,10 @@
 //! searched.
 //!
 //! **Limits.** Overlaps deeper than the body's local radius of curvature can leave gap not
-//! concave: a feature may then report its best local maximum, or none.
+//! concave: a feature may then report its best local maximum, or none. An edge or vertex
+//! maximum whose surface point is not ahead of the body's centre along the direction is
+//! dropped (`ahead_of_centre`): at an open mesh's free edges and corners it is the gap
+//! through the body to the mesh's far side.
 
 use std::cell::RefCell;
 use std::f64::consts::FRAC_PI_2;
@@ -810,6 +813,9 @@ fn edge<B: MeshBody + ?Sized>(
     if !(-1e-12..=1.0 + 1e-12).contains(&tau) {
         return None;
     }
+    if !ahead_of_centre(c, u, on) {
+        return None;
+    }
     Some(MeshContact {
         distance: g,
         normal: -u,
@@ -820,6 +826,17 @@ fn edge<B: MeshBody + ?Sized>(
         feature: MeshFeature::Edge,
         triangle: first,
     })
+}
+
+/// Whether the surface point `on` of a contact along `u` (from the body towards the surface)
+/// lies ahead of the body's centre `c` along `u`. *Why:* for an overlap shallower than the
+/// body's inradius it always does (the body's support along `u` is beyond its centre by at
+/// least the inradius); a maximum found behind the centre is the gap through the body to the
+/// far side of an open mesh: at a plate's free edge or corner the cone of an edge or vertex
+/// holds directions on both sides of the plate, and a cube over a plate's corner once took
+/// the one through its own top (an overlap of twice its radius, the normal pointing down).
+fn ahead_of_centre(c: Vec3, u: Vec3, on: Vec3) -> bool {
+    u.dot(on - c) > 0.0
 }
 
 /// The contact at vertex `v`, if its sub-problem's maximum lies in its cone.
@@ -858,6 +875,9 @@ fn vertex<B: MeshBody + ?Sized>(
     // Inside the cone, away from every edge.
     let inward = sc.dirs.iter().fold(Vec3::ZERO, |s, d| s + *d / d.norm());
     let (g, u, w) = a.vertex_max(pv, inward, &in_cone, outer)?;
+    if !ahead_of_centre(a.center(), u, pv) {
+        return None;
+    }
     Some(MeshContact {
         distance: g,
         normal: -u,
