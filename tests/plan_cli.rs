@@ -125,6 +125,26 @@ fn a_long_time_step_warns_with_a_span() {
     assert_eq!(code, Some(4));
 }
 
+/// A soft material draws W0303 (its Hertz overlap at the impact speed, and a stiffer
+/// modulus as the remedy) only where a law of that material reads the moduli: a linear
+/// spring of its own stiffness does not care about Young's modulus.
+#[test]
+fn a_soft_material_warns_only_under_a_hertz_law() {
+    let codes = |src: &str, name: &str| -> Vec<String> {
+        let (_, v, _) = plan_json(src, name, &[]);
+        v["warnings"]
+            .as_array()
+            .expect("array")
+            .iter()
+            .filter_map(|w| w["code"].as_str().map(str::to_string))
+            .collect()
+    };
+    let soft = case("2 us").replace("young = 50 MPa", "young = 0.5 MPa");
+    assert!(codes(&soft, "soft_hertz").contains(&"W0303".to_string()));
+    let spring = soft.replace("law = hertz_mindlin", "law = linear_spring_dashpot");
+    assert!(!codes(&spring, "soft_spring").contains(&"W0303".to_string()));
+}
+
 /// `dt = auto` with a law that never reads `young_eff` (a spring of its own stiffness): the
 /// Hertz-based estimate draws W0311 on the `dt` statement, with the pair as a label; a
 /// Hertz law, or a fixed dt, does not.

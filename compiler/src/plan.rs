@@ -713,7 +713,13 @@ pub fn static_warnings(file: &File, scene: &Scene, plan: &StaticPlan) -> Vec<Dia
                 )),
             );
         }
-        if r.impact_overlap_ratio > OVERLAP_WARN {
+        // The estimate and its remedy are Hertz's: said only where a law of the material
+        // reads the materials' moduli (a spring of its own stiffness does not).
+        let hertz = plan
+            .laws
+            .iter()
+            .any(|l| l.reads_young && l.materials.contains(&r.material));
+        if r.impact_overlap_ratio > OVERLAP_WARN && hertz {
             let need = {
                 // δ/R ∝ E^(−2/5): the modulus that brings the overlap to the threshold.
                 let m = scene.materials.iter().find(|m| m.name == r.material);
