@@ -219,6 +219,13 @@ fn silent(span: Span) -> Diagnostic {
 
 fn same_kind(a: &CVal, b: &CVal) -> bool {
     match (a, b) {
+        // An unadorned 0 fits any dimension (language.md, "Values"), here as in a field.
+        (CVal::Num(v, x), CVal::Num(..)) if *v == 0.0 && x.is_none() => true,
+        (CVal::Tuple(t, x), CVal::Tuple(u, _))
+            if x.is_none() && t.len() == u.len() && t.iter().all(|v| *v == 0.0) =>
+        {
+            true
+        }
         (CVal::Num(_, x), CVal::Num(_, y)) => x == y,
         (CVal::Tuple(t, x), CVal::Tuple(u, y)) => x == y && t.len() == u.len(),
         (CVal::Str(_), CVal::Str(_))

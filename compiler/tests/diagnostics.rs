@@ -1368,6 +1368,21 @@ fn e0702_override_of_the_wrong_dimension() {
         "{d:?}"
     );
     assert_eq!(&text[d.span().start..d.span().end], "5");
+    // A bare 0 fits any dimension, as in a field: it passes the kind check (and `dt` then
+    // meets its own range).
+    let c = check_set("dt", "0");
+    assert!(
+        !c.override_diagnostics
+            .iter()
+            .any(|(_, d)| d.code == "E0702"),
+        "{}",
+        listing(BASE, &c)
+    );
+    assert!(
+        c.diagnostics.iter().any(|d| d.code == "E0301"),
+        "{}",
+        listing(BASE, &c)
+    );
     // A syntax error in the override is reported against the override's text.
     let c = check_set("count", "5 +");
     let (text, d) = &c.override_diagnostics[0];
