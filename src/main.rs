@@ -639,7 +639,7 @@ fn cmd_run(
                 );
                 eprintln!(
                     "  likely cause: {}",
-                    dem_compiler::plan::diagnose(&scene, dt, f)
+                    dem_compiler::plan::diagnose(&scene, &checked_laws, dt, f)
                 );
                 if let dem_runtime::monitor::Instability::NonFiniteForce { particle } = f.what {
                     if let Some(why) = explain::non_finite_force(

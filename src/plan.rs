@@ -95,10 +95,14 @@ fn current_rss() -> Option<u64> {
     status_kb("VmRSS:")
 }
 
-/// Runs the probe: at most `max_steps` steps or `max_secs` seconds.
+/// Runs the probe: at most `max_steps` steps or `max_secs` seconds. `checked` are the case's
+/// checked laws (for the diagnosis of an instability), `laws` their kernels.
 pub fn probe(
     scene: &Scene,
-    laws: Vec<dem_runtime::law::ContactLaw>,
+    (checked, laws): (
+        &[dem_compiler::laws::CheckedLaw],
+        Vec<dem_runtime::law::ContactLaw>,
+    ),
     dt: f64,
     base: &Path,
     threads: usize,
@@ -128,7 +132,7 @@ pub fn probe(
                     format!(
                         "unstable at step {step} (t = {time:.4e} s): {}; likely cause: {}",
                         f.message,
-                        dem_compiler::plan::diagnose(scene, dt, &f)
+                        dem_compiler::plan::diagnose(scene, checked, dt, &f)
                     )
                 }
                 e => e.to_string(),
@@ -292,14 +296,21 @@ pub fn report(
     let plan = static_plan(&scene, reductions, &assembled.info, dt, auto);
     let mut warnings = static_warnings(file, &scene, &plan);
     let at = dem_compiler::plan::dt_span(file);
-    let (probe, probe_error) =
-        match probe(&scene, assembled.laws.clone(), dt, base, threads, 300, 3.0) {
-            Ok(p) => {
-                warnings.extend(probe_warnings(&p, at));
-                (Some(p), None)
-            }
-            Err(e) => (None, Some(e)),
-        };
+    let (probe, probe_error) = match probe(
+        &scene,
+        (laws, assembled.laws.clone()),
+        dt,
+        base,
+        threads,
+        300,
+        3.0,
+    ) {
+        Ok(p) => {
+            warnings.extend(probe_warnings(&p, at));
+            (Some(p), None)
+        }
+        Err(e) => (None, Some(e)),
+    };
     Ok((
         Report {
             case: scene.name.clone(),

@@ -1,5 +1,5 @@
 //! `dem run` end to end for the engine's run-time features: mesh walls from STL, a run split
-//! with `--steps` and `--resume` equal to the run in one piece, Ctrl-C (a real SIGINT) stopping
+//! with `--steps` and `--resume` (or resumed to go on longer) equal to the run in one piece, Ctrl-C (a real SIGINT) stopping
 //! cleanly, and run-time failures (a malformed STL, an unwritable output folder) as clear
 //! messages with a non-zero exit.
 
@@ -99,7 +99,23 @@ fn steps_then_resume_equals_one_run() {
         .output()
         .expect("runs");
     assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("different scene"));
+    // The message names what differs, by the scene's own path, with both values.
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("different scene"), "{err}");
+    assert!(
+        err.contains("groups[beads].placement.count: 400 in the checkpoint, 500 now"),
+        "{err}"
+    );
+    // A longer run is not another scene: stopped at 350 steps of a 5 ms run, then resumed
+    // as a 7 ms run, it equals the 700 steps in one piece, byte for byte.
+    let three = tmp("three");
+    run(&three, &["--set", "duration=5 ms", "--steps", "350"]);
+    let ck3 = three.join("restart.ckpt").to_string_lossy().into_owned();
+    run(&three, &["--set", "duration=7 ms", "--resume", &ck3]);
+    assert_eq!(summary(&three)["start_step"], 350);
+    assert_eq!(summary(&three)["steps"], 350);
+    let c = std::fs::read_to_string(three.join("settle.csv")).expect("csv");
+    assert_eq!(a, c);
 }
 
 #[cfg(unix)]

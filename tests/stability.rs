@@ -357,6 +357,46 @@ schedule {
     );
 }
 
+/// A sphere thrown at 2 m/s onto a floor through a linear spring of 1 N/m: it sinks past half
+/// its radius (v√(m/k) ≈ 19 mm against a 2 mm radius). The material's 5 MPa would also be too
+/// soft under Hertz, but no law reads it: the diagnosis names the laws with a stiffness of
+/// their own and the spring as the remedy, not a stiffer Young's modulus as it did before.
+#[test]
+fn a_soft_spring_law_is_blamed_and_not_the_young_modulus() {
+    let case = r#"case soft
+gravity = (0, 0, -9.81) m/s^2
+material rock { density = 2600 kg/m^3, young = 5 MPa, poisson = 0.25 }
+material steel { density = 7800 kg/m^3, young = 200 GPa, poisson = 0.3 }
+pair rock ~ rock { law = linear_spring_dashpot, restitution = 0.4, friction = 0.5, kn = 1 N/m }
+pair rock ~ steel { law = linear_spring_dashpot, restitution = 0.4, friction = 0.3, kn = 1 N/m }
+shape ball = sphere { radius = 2 mm }
+domain box { min = (-10, -10, -10) mm, max = (10, 10, 10) mm }
+wall floor = plane { point = (0, 0, 0) mm, normal = (0, 0, 1), material = steel }
+particles c {
+    shape = ball
+    material = rock
+    lattice { spacing = 6 mm, margin = 1.5 mm, count = 1, region = box { min = (-2, -2, 2.5) mm, max = (2, 2, 8) mm } }
+    velocity = (0, 0, -2) m/s
+}
+schedule {
+    dt = 10 us
+    run 10 ms
+}
+"#;
+    let dir = tmp("soft_spring");
+    let r = run(&dir, case, &[]);
+    assert_eq!(r.code, Some(3), "{}", r.stderr);
+    assert_eq!(r.summary["instability"]["cause"], "overlap");
+    assert!(
+        r.stderr.contains(
+            "likely cause: the contact laws of rock ~ rock (`linear_spring_dashpot`) and rock ~ steel (`linear_spring_dashpot`) set their own stiffness, so the Hertz estimates of the materials do not apply: stiffen the spring"
+        ),
+        "{}",
+        r.stderr
+    );
+    assert!(!r.stderr.contains("young ≥"), "{}", r.stderr);
+}
+
 /// A cube dropped onto a free corner of an open square plate (an STL of two triangles), in
 /// eight orientations: each run ends `ok` with overlaps of a few per cent of the bounding
 /// radius (Hertz at 1.5 m/s on a 5 MPa rock: about 10 %). Before, three of the eight jumped

@@ -889,20 +889,78 @@ pub fn time_step(scene: &Scene) -> Option<(f64, bool)> {
     }
 }
 
+/// The interactions of material `material` whose laws do not read `young_eff` (set a
+/// stiffness of their own), as `` a ~ b (`law`) ``; empty when every law of it is Hertz-type.
+fn own_stiffness_laws(
+    scene: &Scene,
+    laws: &[crate::laws::CheckedLaw],
+    material: &str,
+) -> Vec<String> {
+    let name = |m: usize| scene.materials.get(m).map_or("?", |m| m.name.as_str());
+    scene
+        .interactions
+        .iter()
+        .filter(|it| {
+            let [a, b] = it.materials;
+            let own = laws
+                .iter()
+                .find(|l| l.name == it.law)
+                .is_some_and(|l| !l.reads.contains("young_eff"));
+            own && (name(a) == material || name(b) == material)
+        })
+        .map(|it| {
+            let [a, b] = it.materials;
+            format!("{} ~ {} (`{}`)", name(a), name(b), it.law)
+        })
+        .collect()
+}
+
 /// The likely cause of an instability and its fix, from the critical times of the scene: the
-/// sentence `dem run` prints when a monitor stops a run.
-pub fn diagnose(scene: &Scene, dt: f64, failure: &dem_runtime::monitor::Failure) -> String {
+/// sentence `dem run` prints when a monitor stops a run. The Hertz estimates (collision time,
+/// impact overlap) and their remedies (a stiffer Young's modulus, a shorter step) are used only
+/// for materials whose laws all read the moduli (`laws`: the case's checked laws).
+pub fn diagnose(
+    scene: &Scene,
+    laws: &[crate::laws::CheckedLaw],
+    dt: f64,
+    failure: &dem_runtime::monitor::Failure,
+) -> String {
     use dem_runtime::monitor::Instability;
     let rows = rows(scene, dt);
     let worst_rayleigh = rows
         .iter()
         .max_by(|a, b| a.dt_over_rayleigh.total_cmp(&b.dt_over_rayleigh));
-    let worst_hertz = rows
+    let own_laws = rows
         .iter()
+        .map(|r| own_stiffness_laws(scene, laws, &r.material))
+        .find(|l| !l.is_empty())
+        .unwrap_or_default();
+    let hertz: Vec<&TimeRow> = rows
+        .iter()
+        .filter(|r| own_stiffness_laws(scene, laws, &r.material).is_empty())
+        .collect();
+    let worst_hertz = hertz
+        .iter()
+        .copied()
         .max_by(|a, b| a.dt_over_hertz.total_cmp(&b.dt_over_hertz));
-    let softest = rows
+    let softest = hertz
         .iter()
+        .copied()
         .max_by(|a, b| a.impact_overlap_ratio.total_cmp(&b.impact_overlap_ratio));
+    // Where no Hertz estimate explains it, a law with a stiffness of its own is the suspect.
+    let own = |remedy: &str, fallback: String| {
+        match own_laws.len() {
+        0 => fallback,
+        1 => format!(
+            "the contact law of {} sets its own stiffness, so the Hertz estimates of the materials do not apply: {remedy}",
+            own_laws[0]
+        ),
+        _ => format!(
+            "the contact laws of {} set their own stiffness, so the Hertz estimates of the materials do not apply: {remedy}",
+            own_laws.join(" and ")
+        ),
+    }
+    };
     let at_start = failure.step <= 2 * dem_runtime::monitor::CHECK_EVERY;
     if let Some(r) = worst_rayleigh.filter(|r| r.dt_over_rayleigh > RAYLEIGH_WARN) {
         return format!(
@@ -949,7 +1007,7 @@ pub fn diagnose(scene: &Scene, dt: f64, failure: &dem_runtime::monitor::Failure)
                     1.0 / r.dt_over_hertz,
                     HERTZ_WARN * r.hertz_s
                 ),
-                None => "the walls or the contact law let particles through: check the wall stiffness (its material's Young's modulus) and the law".into(),
+                None => own("stiffen the spring (an impact at speed v overlaps by v√(m*/k) on a linear spring of stiffness k, m* the reduced mass)", "the walls or the contact law let particles through: check the wall stiffness (its material's Young's modulus) and the law".into()),
             },
         },
         Instability::NonFiniteForce { .. } => {
@@ -963,7 +1021,7 @@ pub fn diagnose(scene: &Scene, dt: f64, failure: &dem_runtime::monitor::Failure)
                     1.0 / r.dt_over_hertz,
                     HERTZ_WARN * r.hertz_s
                 ),
-                None => "the time step is within the Rayleigh and Hertz bounds, so look at the contact law (a division by a vanishing quantity, a force that grows with overlap rate) and at clumps of heavily overlapping spheres (`dem plan` warns W0304)".into(),
+                None => own(&format!("shorten dt so that a collision (π√(m*/k) on a linear spring of stiffness k, m* the reduced mass) takes at least {:.0} steps, or look at the law for a force that grows with the overlap rate", 1.0 / HERTZ_WARN), "the time step is within the Rayleigh and Hertz bounds, so look at the contact law (a division by a vanishing quantity, a force that grows with overlap rate) and at clumps of heavily overlapping spheres (`dem plan` warns W0304)".into()),
             }
         }
     }

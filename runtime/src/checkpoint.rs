@@ -15,9 +15,10 @@ use crate::math::{Quat, Vec3};
 /// First bytes of every checkpoint.
 pub const MAGIC: &[u8; 8] = b"DEMCKPT\0";
 
-/// Format version written; a reader also takes version 2 (whose contact records have no
-/// overlap volume and contact area), and refuses any other.
-pub const VERSION: u32 = 3;
+/// Format version written; a reader also takes versions 3 (without the scene's description,
+/// and with a fingerprint that covers the run's end time) and 2 (whose contact records have
+/// no overlap volume and contact area either), and refuses any other.
+pub const VERSION: u32 = 4;
 
 /// FNV-1a, 64 bit: the checksum and the scene fingerprint (not cryptographic; it detects
 /// truncation, corruption and a checkpoint of another scene).
@@ -146,7 +147,7 @@ impl<'a> Reader<'a> {
         };
         let v = r.u32()?;
         r.version = v;
-        if v != VERSION && v != 2 {
+        if !(2..=VERSION).contains(&v) {
             return Err(err(&format!(
                 "format version {v}; this build reads version {VERSION}"
             )));
@@ -264,9 +265,159 @@ impl<'a> Reader<'a> {
     }
 }
 
+/// The leaves in which two scene descriptions (the JSON of [`crate::engine`]'s fingerprint)
+/// differ, as lines `path: OLD in the checkpoint, NEW now`, at most `limit` of them, and the
+/// number of differences in all. A path names list entries by their `name` where they have
+/// one (`groups[grains].count`) and leaves out the variant of an enum both sides share.
+pub fn differences(
+    old: &serde_json::Value,
+    new: &serde_json::Value,
+    limit: usize,
+) -> (Vec<String>, usize) {
+    let mut found = Vec::new();
+    let mut count = 0;
+    diff_into(old, new, &mut String::new(), limit, &mut found, &mut count);
+    (found, count)
+}
+
+fn diff_into(
+    a: &serde_json::Value,
+    b: &serde_json::Value,
+    path: &mut String,
+    limit: usize,
+    found: &mut Vec<String>,
+    count: &mut usize,
+) {
+    use serde_json::Value;
+    let note = |found: &mut Vec<String>, count: &mut usize, path: &str, what: String| {
+        *count += 1;
+        if found.len() < limit {
+            let at = if path.is_empty() { "the scene" } else { path };
+            found.push(format!("{at}: {what}"));
+        }
+    };
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            // An enum's variant: `{"Lattice": {...}}` on both sides.
+            if let (Some(vx), Some(vy)) = (variant(a), variant(b)) {
+                if vx != vy {
+                    note(
+                        found,
+                        count,
+                        path,
+                        format!("{vx} in the checkpoint, {vy} now"),
+                    );
+                } else if let (Some(ix), Some(iy)) = (x.get(vx), y.get(vy)) {
+                    diff_into(ix, iy, path, limit, found, count);
+                }
+                return;
+            }
+            let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
+            for k in keys {
+                let len = path.len();
+                if !path.is_empty() {
+                    path.push('.');
+                }
+                path.push_str(k);
+                match (x.get(k), y.get(k)) {
+                    (Some(u), Some(v)) => diff_into(u, v, path, limit, found, count),
+                    (u, v) => note(
+                        found,
+                        count,
+                        path,
+                        format!(
+                            "{} in the checkpoint, {} now",
+                            u.map_or("absent".into(), show),
+                            v.map_or("absent".into(), show)
+                        ),
+                    ),
+                }
+                path.truncate(len);
+            }
+        }
+        (Value::Array(x), Value::Array(y)) if x.len() != y.len() => note(
+            found,
+            count,
+            path,
+            format!("{} entries in the checkpoint, {} now", x.len(), y.len()),
+        ),
+        (Value::Array(x), Value::Array(y)) => {
+            for (i, (u, v)) in x.iter().zip(y).enumerate() {
+                let len = path.len();
+                match (u.get("name"), v.get("name")) {
+                    (Some(Value::String(n)), Some(Value::String(m))) if n == m => {
+                        path.push_str(&format!("[{n}]"))
+                    }
+                    _ => path.push_str(&format!("[{i}]")),
+                }
+                diff_into(u, v, path, limit, found, count);
+                path.truncate(len);
+            }
+        }
+        _ if a == b => {}
+        _ => note(
+            found,
+            count,
+            path,
+            format!("{} in the checkpoint, {} now", show(a), show(b)),
+        ),
+    }
+}
+
+/// The variant of a serialised enum: an object of one key that starts with a capital.
+fn variant(v: &serde_json::Value) -> Option<&str> {
+    let o = v.as_object()?;
+    let (k, _) = o.iter().next()?;
+    (o.len() == 1 && k.starts_with(|c: char| c.is_ascii_uppercase())).then_some(k.as_str())
+}
+
+/// A value of a difference: numbers and strings as they are, a variant by its name, anything
+/// longer cut short.
+fn show(v: &serde_json::Value) -> String {
+    if let Some(k) = variant(v) {
+        return k.to_string();
+    }
+    let s = v.to_string();
+    if s.chars().count() > 60 {
+        format!("{}…", s.chars().take(57).collect::<String>())
+    } else {
+        s
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn differences_name_the_fields_by_path() {
+        let old = serde_json::json!({
+            "gravity": [0.0, 0.0, -9.81],
+            "groups": [{"name": "grains", "placement": {"Lattice": {"count": 400}}}],
+            "walls": [],
+            "shape": {"Sphere": {"radius": 0.001}},
+        });
+        let new = serde_json::json!({
+            "gravity": [0.0, 0.0, -9.0],
+            "groups": [{"name": "grains", "placement": {"Lattice": {"count": 500}}}],
+            "walls": [{"name": "gate"}],
+            "shape": {"Ellipsoid": {"semi_axes": [1, 1, 2]}},
+        });
+        let (lines, n) = differences(&old, &new, 10);
+        assert_eq!(n, 4);
+        assert_eq!(
+            lines,
+            [
+                "gravity[2]: -9.81 in the checkpoint, -9.0 now",
+                "groups[grains].placement.count: 400 in the checkpoint, 500 now",
+                "shape: Sphere in the checkpoint, Ellipsoid now",
+                "walls: 0 entries in the checkpoint, 1 now",
+            ]
+        );
+        let (lines, n) = differences(&old, &new, 1);
+        assert_eq!((lines.len(), n), (1, 4));
+        assert_eq!(differences(&old, &old, 10), (vec![], 0));
+    }
 
     #[test]
     fn round_trip_and_corruption() {

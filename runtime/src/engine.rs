@@ -316,7 +316,7 @@ pub struct Simulation {
     max_bounding_radius: f64,
     densities: Vec<f64>,
     group_shapes: Vec<(usize, usize)>,
-    fingerprint: u64,
+    fingerprint: Fingerprint,
     next_id: u64,
     lost: Vec<LostParticle>,
     lost_count: u64,
@@ -561,7 +561,7 @@ impl Simulation {
             max_bounding_radius,
             densities: scene.materials.iter().map(|m| m.density).collect(),
             group_shapes: scene.groups.iter().map(|g| (g.shape, g.material)).collect(),
-            fingerprint: fingerprint(scene, dt),
+            fingerprint: Fingerprint::of(scene, dt),
             next_id: 0,
             lost: Vec::new(),
             lost_count: 0,
@@ -2068,7 +2068,8 @@ impl Simulation {
     pub fn write_checkpoint(&self, path: &Path) -> Result<(), RuntimeError> {
         debug_assert!(!self.kick_pending, "a checkpoint of a half-kicked state");
         let mut w = Writer::new();
-        w.u64(self.fingerprint);
+        w.u64(self.fingerprint.hash);
+        w.str(&self.fingerprint.text);
         w.f64(self.dt);
         w.f64(self.time);
         w.u64(self.steps);
@@ -2218,10 +2219,18 @@ impl Simulation {
     pub fn load_checkpoint(&mut self, path: &Path) -> Result<(), RuntimeError> {
         let bytes = std::fs::read(path).map_err(|e| RuntimeError::io("cannot read", path, e))?;
         let mut r = Reader::new(&bytes, path)?;
-        if r.u64()? != self.fingerprint {
-            return Err(r.error(
-                "it was written for a different scene (the case, its parameters or the --set values differ: resume with the command the first run printed)",
-            ));
+        let hash = r.u64()?;
+        if r.version() < 4 {
+            if hash != self.fingerprint.legacy {
+                return Err(r.error(
+                    "it was written for a different scene (the case, its parameters or the --set values differ: resume with the command the first run printed)",
+                ));
+            }
+        } else {
+            let text = r.str()?;
+            if hash != self.fingerprint.hash {
+                return Err(r.error(self.fingerprint.mismatch(&text)));
+            }
         }
         let dt = r.f64()?;
         if dt.to_bits() != self.dt.to_bits() {
@@ -2493,25 +2502,78 @@ fn compact<T>(v: &mut Vec<T>, keep: &[bool]) {
     });
 }
 
-/// A fingerprint of what a checkpoint must agree with: the scene (without its file paths,
-/// which depend on the folder the run is started from) and the time step.
-fn fingerprint(scene: &Scene, dt: f64) -> u64 {
-    let mut sc = scene.clone();
-    for w in &mut sc.walls {
-        if let crate::scene::WallKind::Mesh { path, .. } = &mut w.kind {
-            path.clear();
-        }
-    }
-    for g in &mut sc.groups {
-        if let Placement::File { path } = &mut g.placement {
-            path.clear();
-        }
-    }
-    let mut bytes = serde_json::to_vec(&sc).unwrap_or_default();
-    bytes.extend_from_slice(&dt.to_bits().to_le_bytes());
-    checkpoint::fnv1a(&bytes)
+/// What a checkpoint must agree with: the scene (without its file paths, which depend on the
+/// folder the run is started from, and without its end time, so that a run can be resumed
+/// to go on longer) and the time step, as JSON text (kept in the checkpoint, so that a
+/// mismatch can name the fields that differ) and its hash.
+#[derive(Debug, Clone)]
+struct Fingerprint {
+    text: String,
+    hash: u64,
+    /// The hash of checkpoint versions 2 and 3: the scene with its end time, in declaration
+    /// order, and the bits of dt.
+    legacy: u64,
 }
 
+impl Fingerprint {
+    fn of(scene: &Scene, dt: f64) -> Fingerprint {
+        let mut sc = scene.clone();
+        for w in &mut sc.walls {
+            if let crate::scene::WallKind::Mesh { path, .. } = &mut w.kind {
+                path.clear();
+            }
+        }
+        for g in &mut sc.groups {
+            if let Placement::File { path } = &mut g.placement {
+                path.clear();
+            }
+        }
+        let mut bytes = serde_json::to_vec(&sc).unwrap_or_default();
+        bytes.extend_from_slice(&dt.to_bits().to_le_bytes());
+        let legacy = checkpoint::fnv1a(&bytes);
+        sc.schedule.end_time = 0.0;
+        let mut value = serde_json::to_value(&sc).unwrap_or_default();
+        if let Some(o) = value.as_object_mut() {
+            // The resolved step below stands for the schedule's (fixed or automatic) one.
+            if let Some(sched) = o.get_mut("schedule").and_then(|v| v.as_object_mut()) {
+                sched.remove("dt");
+            }
+            o.remove("name");
+            o.insert("dt".into(), serde_json::json!(dt));
+        }
+        let text = value.to_string();
+        Fingerprint {
+            hash: checkpoint::fnv1a(text.as_bytes()),
+            text,
+            legacy,
+        }
+    }
+
+    /// The message for a checkpoint whose scene is `text`: the fields that differ.
+    fn mismatch(&self, text: &str) -> String {
+        let head = "it was written for a different scene";
+        let hint =
+            "resume with the case and the --set values of the first run (the command it printed)";
+        let parsed = serde_json::from_str::<serde_json::Value>(text)
+            .ok()
+            .zip(serde_json::from_str::<serde_json::Value>(&self.text).ok());
+        let Some((old, new)) = parsed else {
+            return format!("{head}: {hint}");
+        };
+        let (lines, n) = checkpoint::differences(&old, &new, 3);
+        if lines.is_empty() {
+            return format!("{head}: {hint}");
+        }
+        let more = match n - lines.len() {
+            0 => String::new(),
+            k => format!("; and {k} more"),
+        };
+        format!(
+            "{head}; what differs (values in SI units): {}{more}. To continue, {hint}",
+            lines.join("; ")
+        )
+    }
+}
 /// The failure of an [`RuntimeError::Unstable`] error; any other error is passed on.
 fn unstable(e: RuntimeError) -> Result<crate::monitor::Failure, RuntimeError> {
     match e {

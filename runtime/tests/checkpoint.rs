@@ -345,8 +345,18 @@ fn bad_checkpoints_are_clear_errors() {
     other.gravity[2] = -9.0;
     let e = Simulation::resume(&other, laws(), DT, Path::new("."), &good).unwrap_err();
     assert!(e.to_string().contains("different scene"), "{e}");
+    assert!(
+        e.to_string()
+            .contains("gravity[2]: -9.81 in the checkpoint, -9.0 now"),
+        "{e}"
+    );
     let e = Simulation::resume(&sc, laws(), 2.0 * DT, Path::new("."), &good).unwrap_err();
     assert!(e.to_string().contains("different scene"), "{e}");
+    assert!(e.to_string().contains("dt: "), "{e}");
+    // Another end time is the same scene: the run goes on to the new end.
+    let mut longer = sc.clone();
+    longer.schedule.end_time *= 2.0;
+    assert!(Simulation::resume(&longer, laws(), DT, Path::new("."), &good).is_ok());
     // Corrupt, truncated, foreign, missing.
     let bytes = std::fs::read(&good).unwrap();
     let mut flipped = bytes.clone();
