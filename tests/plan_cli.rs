@@ -336,8 +336,8 @@ fn polyhedra_get_their_kernels() {
 }
 
 /// An ellipsoid case: the plan names the exact-surface kernels; a superquadric beyond the
-/// tested range (aspect 6, blockiness 10) draws W0308 on the shape's name, and a drum too
-/// tight for the tangent-plane cylinder contact W0309 on the wall's.
+/// tested range (aspect 6, blockiness 10) draws W0308 on the shape's name, and no W0309 in
+/// a tight drum (it meets cylinders exactly; polyhedra still draw it, above).
 #[test]
 fn exact_shapes_get_their_kernels_and_range_warnings() {
     let src = case("2 us")
@@ -390,13 +390,16 @@ fn exact_shapes_get_their_kernels_and_range_warnings() {
     assert_eq!(span_text(&w), "bead");
     let m = w["message"].as_str().expect("message");
     assert!(m.contains("aspect ratio 6.00, blockiness 10.000"), "{m}");
-    let w = find("W0309");
-    assert_eq!(span_text(&w), "drum");
-    let m = w["message"].as_str().expect("message");
-    // L²/(2R) = (3 mm)² / 18 mm = 0.5 mm, 100 % of the 0.5 mm semi-axis.
+    // The superquadric meets the drum exactly (`contact_sq::cylinder_overlap`): no W0309,
+    // though its tangent plane would err by L²/(2R) = (3 mm)² / 18 mm, all of its 0.5 mm
+    // semi-axis.
     assert!(
-        m.contains("5.000e-4 m (100.0 % of the smallest semi-axis)"),
-        "{m}"
+        !v["warnings"]
+            .as_array()
+            .expect("array")
+            .iter()
+            .any(|w| w["code"] == "W0309"),
+        "{v}"
     );
 }
 

@@ -36,8 +36,8 @@ pub const EXACT_ASPECT_LIMIT: f64 = 5.0;
 /// Largest blockiness for which the superquadric contact is tested; W0308 beyond.
 pub const EXACT_BLOCKINESS_LIMIT: f64 = 8.0;
 
-/// W0309 when the tangent-plane cylinder contact may err by more than this fraction of the
-/// smallest semi-axis (the error is L²/(2R)).
+/// W0309 when a polyhedron's tangent-plane cylinder contact may err by more than this
+/// fraction of its inradius (the error is L²/(2R)).
 pub const CYLINDER_FLAT_WARN: f64 = 0.01;
 
 /// W0310 above this many polyhedron vertices: the cost of its contacts grows with the vertex
@@ -427,8 +427,8 @@ pub fn wall_kernel(shape: &str, wall: &str) -> String {
             format!("{shape}–plane: exact, the support point against the normal (closed form)")
         }
         ("ellipsoid" | "superquadric", "cylinder") => format!(
-            "{shape}–cylinder: through the tangent plane at the particle's radial direction \
-             (error about L²/(2R) for a particle of size L in a cylinder of radius R)"
+            "{shape}–cylinder: exact, the body's radial reach maximised over the directions \
+             across the axis (one-angle Newton search on the support map)"
         ),
         ("polyhedron", "plane" | "box") => "polyhedron–plane: exact, the vertices below the \
              plane, contact point their depth-weighted mean"
@@ -824,7 +824,9 @@ pub fn static_warnings(file: &File, scene: &Scene, plan: &StaticPlan) -> Vec<Dia
                     .with_help("near-flat faces and thin needles make the normal ill-conditioned; check overlaps and energy, or use clump_of(shape, spheres = N)"),
                 );
             }
-            for w in &scene.walls {
+            // Ellipsoids and superquadrics meet a cylinder exactly; a polyhedron (no range)
+            // through the tangent plane at its centre's radial direction.
+            for w in scene.walls.iter().filter(|_| range.is_none()) {
                 if let dem_runtime::scene::WallKind::Cylinder { radius, .. } = w.kind {
                     let err = hi * hi / (2.0 * radius);
                     if err > CYLINDER_FLAT_WARN * lo {

@@ -27,10 +27,12 @@
 //! pairs. The normal law acts on the penetration depth in all three.
 //!
 //! **Walls.** A plane is exact in closed form (the body's support point against the normal).
-//! A cylinder is met through its tangent plane at the particle's radial direction: exact for
-//! a body of revolution about that direction, otherwise wrong by about L²/(2R) for a body of
-//! size L in a drum of radius R (a 5 mm grain in a 0.1 m drum: 0.1 mm, below typical overlaps
-//! only when L ≪ R; `dem plan` says so). A mesh meets every exact body exactly at its faces,
+//! An ellipsoid or superquadric meets a cylinder exactly: its radial reach (inside a drum)
+//! or its nearest radial extent (outside a pillar) maximised over the directions across the
+//! axis, a one-angle search ([`contact_sq::cylinder_overlap`]). A polyhedron meets a cylinder
+//! through the tangent plane at its centre's radial direction, wrong by about L²/(2R) for a
+//! body of size L in a drum of radius R (`dem plan` warns W0309 where that exceeds 1 % of
+//! the inradius). A mesh meets every exact body exactly at its faces,
 //! edges and vertices ([`crate::geometry::mesh_convex`], one contact per touching surface,
 //! keyed by patch as for spheres); a polyhedron under a law on the overlap volume through the
 //! tangent plane at the closest point of each patch its bounding sphere touches.
@@ -819,7 +821,8 @@ impl XContact {
     }
 }
 
-/// The plane a wall presents to an exact body centred at `x`: a point on it and the unit
+/// The plane a wall presents to an exact body centred at `x` (a cylinder's: its tangent
+/// plane at the radial direction of `x`, what a polyhedron meets): a point on it and the unit
 /// normal into the particle side; `None` where the body is beyond a finite cylinder's end
 /// (no contact is computed there) or on its axis.
 fn wall_plane(geom: &WallGeom, x: Vec3) -> Option<(Vec3, Vec3)> {
@@ -861,12 +864,45 @@ pub fn wall(
     props: PairProps,
 ) -> Option<ContactGeom> {
     let x = sph.pos[s];
+    if let WallGeom::Cylinder {
+        center,
+        axis,
+        radius,
+        half_length,
+        inside,
+    } = wall.geom
+    {
+        let body = ex.body(sph, s, x);
+        if let Surface::Smooth(sq) = body.surf {
+            let h = (x - center).dot(axis);
+            if half_length.is_some_and(|hl| h.abs() > hl) {
+                return None;
+            }
+            let c = contact_sq::cylinder_overlap(
+                &body.placed(&sq),
+                body.cap,
+                (center, axis, radius),
+                inside,
+            )?;
+            return Some(wall_record(
+                (w, 0),
+                wall,
+                (s, x),
+                (-c.distance, c.point, c.normal, c.radius_b.min(body.cap)),
+                (0.0, 0.0),
+                body.size,
+                sph,
+                b,
+                props,
+            ));
+        }
+    }
     let (point, normal) = wall_plane(&wall.geom, x)?;
     plane_contact(w, 0, wall, point, normal, x, s, sph, b, ex, props)
 }
 
-/// [`wall`] for sphere `s` with its [`Lookup`] `look`: an ellipsoid meets the plane (or the
-/// cylinder's tangent plane) by the closed form straight from the lookup, the arithmetic of
+/// [`wall`] for sphere `s` with its [`Lookup`] `look`: an ellipsoid meets a plane by the
+/// closed form straight from the lookup, the arithmetic of
 /// [`contact_sq::plane_overlap`] and the Gaussian radius of `Placed` operation for operation
 /// (so the same bits) without following particle → shape → shape record; anything else goes
 /// through [`wall`]. *Why:* a settled bed of ellipsoids has a wall contact for about one
@@ -883,7 +919,7 @@ pub fn wall_looked(
     look: &Lookup,
     props: PairProps,
 ) -> Option<ContactGeom> {
-    if look.kind != LOOK_ELLIPSOID || props.volume {
+    if look.kind != LOOK_ELLIPSOID || props.volume || !matches!(wall.geom, WallGeom::Plane { .. }) {
         return self::wall(w, wall, s, sph, b, ex, props);
     }
     let x = sph.pos[s];

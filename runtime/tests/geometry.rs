@@ -2,7 +2,7 @@
 //! test names its reference value and the source of its tolerance.
 
 use dem_runtime::geometry::contact_sq::{
-    ellipsoid_plane_distance, pair_contact, plane_contact, Placed,
+    cylinder_overlap, ellipsoid_plane_distance, pair_contact, plane_contact, Placed,
 };
 use dem_runtime::geometry::descriptors::{crosswise_sphericity, lengthwise_sphericity};
 use dem_runtime::geometry::multisphere::{clump_of, collinear_union_moments};
@@ -841,6 +841,133 @@ fn ellipsoid_plane_signed_distance_is_the_closed_form() {
     let c = plane_contact(&body, Vec3::ZERO, v(0.0, 0.0, 1.0));
     // Gaussian radius at the pole of the c axis: 1/√(κ1κ2) with κ = c/a², c/b², i.e. ab/c.
     assert!((c.distance + 0.1).abs() < 1e-15 && rel(c.radius_b, 2.0 * 1.0 / 0.5) < 1e-12);
+}
+
+/// The signed distance of `body` from the cylinder surface (axis `a` through `c`, radius
+/// `r`) by brute force: the body's radial reach u·(s(±u) − c) over 3 600 directions u across
+/// the axis, the best refined four times on a grid 50 times finer (the angle to about 1e-9
+/// rad, the reach to round-off), then R − max (inside) or max − R (outside).
+fn cylinder_distance_scan(body: &Placed, c: Vec3, a: Vec3, r: f64, inside: bool) -> f64 {
+    let e1 = {
+        let t = if a.x.abs() < 0.9 {
+            v(1.0, 0.0, 0.0)
+        } else {
+            v(0.0, 1.0, 0.0)
+        };
+        let p = t - a * t.dot(a);
+        p / p.norm()
+    };
+    let e2 = a.cross(e1);
+    let sign = if inside { 1.0 } else { -1.0 };
+    let reach = |th: f64| {
+        let u = e1 * th.cos() + e2 * th.sin();
+        u.dot(body.support(u * sign) - c)
+    };
+    let (mut lo, mut hi, mut n) = (0.0, 2.0 * PI, 3600);
+    let mut best = (0.0, f64::NEG_INFINITY);
+    for _ in 0..5 {
+        let h = (hi - lo) / n as f64;
+        for k in 0..=n {
+            let th = lo + h * k as f64;
+            let f = reach(th);
+            if f > best.1 {
+                best = (th, f);
+            }
+        }
+        (lo, hi, n) = (best.0 - 2.0 * h, best.0 + 2.0 * h, 200);
+    }
+    if inside {
+        r - best.1
+    } else {
+        best.1 - r
+    }
+}
+
+#[test]
+fn ellipsoids_and_superquadrics_meet_a_cylinder_exactly() {
+    // A spheroid 2:1:1, an ellipsoid 2:1:0.5 and a superquadric of blockiness 4, 400 random
+    // orientations each, inside a drum of radius 10 (the body's length 4: the tangent plane
+    // at the centre's radial direction errs by up to L²/(2R) = 0.8) and outside a pillar of
+    // radius 10, near the surface. `cylinder_overlap` gives the brute-force distance of
+    // `cylinder_distance_scan` to 1e-10 of the size wherever they overlap, and no contact
+    // where they are apart; its contact point lies on the body and its normal across the axis.
+    let shapes = [
+        Superquadric::ellipsoid(v(2.0, 1.0, 1.0)).unwrap(),
+        Superquadric::ellipsoid(v(2.0, 1.0, 0.5)).unwrap(),
+        Superquadric::new(v(2.0, 1.0, 1.0), [4.0, 4.0]).unwrap(),
+    ];
+    let axis = v(0.3, 1.0, 0.2) / v(0.3, 1.0, 0.2).norm();
+    let c = v(0.1, -0.2, 0.3);
+    let radius = 10.0;
+    let mut rng = Rng(29);
+    let (mut touching, mut apart, mut worst_plane) = (0, 0, 0.0f64);
+    for sq in &shapes {
+        for inside in [true, false] {
+            for _ in 0..400 {
+                let q = rng.quat();
+                let across = {
+                    let d = rng.unit();
+                    let p = d - axis * d.dot(axis);
+                    p / p.norm()
+                };
+                // Centre 0.3 to 2.3 from the surface on the body's side: some overlap.
+                let gap = 0.3 + 2.0 * rng.next();
+                let rho = if inside { radius - gap } else { radius + gap };
+                let x = c + axis * (4.0 * rng.next() - 2.0) + across * rho;
+                let body = Placed {
+                    shape: sq,
+                    position: x,
+                    orientation: q,
+                };
+                let want = cylinder_distance_scan(&body, c, axis, radius, inside);
+                match cylinder_overlap(&body, sq.bounding_radius(), (c, axis, radius), inside) {
+                    Some(g) => {
+                        assert!(
+                            (g.distance - want).abs() < 1e-10,
+                            "{} against {want} (inside {inside}, shape {:?}, q {q:?}, x {x:?})",
+                            g.distance,
+                            sq.semi_axes
+                        );
+                        assert!(g.distance < 0.0);
+                        touching += 1;
+                        // The deepest point is on the surface, at the radial distance R − d
+                        // (inside) or R + d (outside), the normal across the axis.
+                        let local = q.rotate_inv(g.witness_b - x);
+                        assert!(sq.inside_outside(local).abs() < 1e-9);
+                        let w = g.witness_b - c;
+                        let radial = (w - axis * w.dot(axis)).norm();
+                        let expect = if inside {
+                            radius - g.distance
+                        } else {
+                            radius + g.distance
+                        };
+                        assert!((radial - expect).abs() < 1e-10);
+                        assert!(g.normal.dot(axis).abs() < 1e-12);
+                        assert!((g.normal.norm() - 1.0).abs() < 1e-12);
+                        // How far off the tangent plane at the centre's radial direction was.
+                        let rhat = (x - c - axis * (x - c).dot(axis)) / rho;
+                        let n = if inside { -rhat } else { rhat };
+                        let plane =
+                            plane_contact(&body, c + axis * (x - c).dot(axis) + rhat * radius, n);
+                        worst_plane = worst_plane.max((plane.distance - g.distance).abs());
+                    }
+                    None => {
+                        assert!(
+                            want > -1e-10,
+                            "missed an overlap of {want} (inside {inside})"
+                        );
+                        apart += 1;
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        touching > 600 && apart > 600,
+        "{touching} touching, {apart} apart"
+    );
+    // The tangent plane's error is of the order L²/(2R) here: the exact method matters.
+    assert!(worst_plane > 0.05, "{worst_plane}");
 }
 
 #[test]

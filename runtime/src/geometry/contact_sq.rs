@@ -371,6 +371,206 @@ pub fn plane_overlap(body: &Placed, point: Vec3, normal: Vec3) -> Option<Contact
     (distance < 0.0 || distance.is_nan()).then(|| plane_geometry(body, n, deep, distance))
 }
 
+/// The contact of `body` (of bounding radius `bound` about its centre) with the surface of
+/// the infinite cylinder of unit `axis` through `center` and radius `radius`, the body inside
+/// it (a drum, `inside`) or outside it (a pillar), where they overlap (distance < 0, or NaN),
+/// else `None`. Exact: the distance is that of the body's projection across the axis from
+/// the circle.
+///
+/// Both sides are a maximisation over one angle θ of the radial direction u(θ) across the
+/// axis. Inside, the body's largest radial reach F(θ) = u·(s(u) − c) (the support point s
+/// along u, c on the axis): distance R − max F. Outside, F(θ) = u·(s(−u) − c), the body's
+/// nearest radial extent: distance max F − R, the separating-axis maximum (an infinite
+/// cylinder separates from a convex body only along directions across its axis, so the
+/// maximum is the signed distance, or minus the depth). With t = du/dθ, F′ = t·(s − c) (the
+/// support point is the support function's gradient) and F″ = −F ± tᵀRt (R the body's
+/// radius-of-curvature tensor at s, + inside, − outside).
+///
+/// F is concave where F″ < 0: outside always (F ≈ R > 0 near a contact), inside wherever the
+/// body's radii of curvature stay below its reach, as an ellipsoid's largest, a²/c, does in a
+/// drum of radius well above it. There Newton's method from the radial direction of the
+/// body's centre (where the tangent plane of the earlier method touched, off by about
+/// L²/(2R) for a body of size L) converges in two or three steps. A blocky superquadric's
+/// flat faces (unbounded radii) give F a maximum at each corner inside a drum, so there the
+/// best of 17 directions across the body's angular width starts the search. Every search
+/// keeps a bracket on the sign of F′ and bisects it where a Newton step would leave it or
+/// would not halve the step before.
+pub fn cylinder_overlap(
+    body: &Placed,
+    bound: f64,
+    (center, axis, radius): (Vec3, Vec3, f64),
+    inside: bool,
+) -> Option<ContactGeometry> {
+    let a = axis / axis.norm();
+    let w = body.position - center;
+    let radial = w - a * w.dot(a);
+    let rho = radial.norm();
+    if !(rho > 1e-300) {
+        return None;
+    }
+    // Every point of the body is within `bound` of its centre, so its reach is within
+    // `bound` of ρ: most candidates of a wall's list are clear of it by that test.
+    if (inside && rho + bound < radius) || (!inside && rho - bound > radius) {
+        return None;
+    }
+    let e1 = radial / rho;
+    let e2 = a.cross(e1);
+    let sign = if inside { 1.0 } else { -1.0 };
+    let sq = body.shape;
+    if sq.is_ellipsoid() {
+        return ellipsoid_cylinder(body, (e1, e2, rho), radius, inside);
+    }
+    // Curvatures at least 1e-3 of the body's smallest: a flat face's unbounded radius only
+    // makes F″ non-negative, where the search bisects.
+    let k_min = 1e-3 / sq.semi_axes.max_elem();
+    let at = |theta: f64| {
+        let (sn, cs) = theta.sin_cos();
+        let u = e1 * cs + e2 * sn;
+        let s = body.support(u * sign);
+        (u.dot(s - center), e2 * cs - e1 * sn, u, s)
+    };
+    // The directions of the body's points from the axis lie within α of the centre's.
+    let alpha = if rho > bound {
+        (bound / rho).asin()
+    } else {
+        std::f64::consts::PI
+    };
+    let max_radius = {
+        let (hi, lo) = (sq.semi_axes.max_elem(), sq.semi_axes.min_elem());
+        hi * hi / lo
+    };
+    let concave = !inside || (sq.is_ellipsoid() && max_radius < rho - bound);
+    let (mut lo, mut hi, mut theta) = (-alpha, alpha, 0.0);
+    if !concave {
+        const N: usize = 16;
+        let h = 2.0 * alpha / N as f64;
+        let mut best = (f64::NEG_INFINITY, 0.0);
+        for k in 0..=N {
+            let th = -alpha + h * k as f64;
+            let f = at(th).0;
+            if f > best.0 {
+                best = (f, th);
+            }
+        }
+        theta = best.1;
+        (lo, hi) = ((theta - h).max(-alpha), (theta + h).min(alpha));
+    }
+    let (mut f, mut t, mut u, mut s) = at(theta);
+    // The step before last: a Newton step must at least halve it (else the search bisects),
+    // so that a wrong curvature cannot make it cycle (as in Numerical Recipes' `rtsafe`).
+    let mut before = hi - lo;
+    for _ in 0..MAX_CYLINDER_STEPS {
+        let df = t.dot(s - center);
+        // The bracket closes on the maximum from the side of the slope.
+        if df > 0.0 {
+            lo = theta;
+        } else {
+            hi = theta;
+        }
+        let (rt, _, _) = body.tangent_radius(u * sign, s, t, a, k_min);
+        let d2f = -f + sign * rt;
+        let newton = theta - df / d2f;
+        let take = d2f < 0.0 && newton > lo && newton < hi && (newton - theta).abs() < 0.5 * before;
+        let next = if take { newton } else { 0.5 * (lo + hi) };
+        let step = next - theta;
+        before = step.abs();
+        theta = next;
+        (f, t, u, s) = at(theta);
+        if !(step.abs() > if take { NEWTON_DONE } else { 1e-13 }) {
+            break;
+        }
+    }
+    let distance = if inside { radius - f } else { f - radius };
+    let n = u * -sign;
+    (distance < 0.0 || distance.is_nan()).then(|| plane_geometry(body, n, s, distance))
+}
+
+/// [`cylinder_overlap`] of an ellipsoid, in closed form but for one scalar Newton search.
+/// With the body-frame images of the radial basis (e1, e2) and A the semi-axes, its support
+/// function across the axis is h(θ) = √q, q = P cos²θ + 2S cosθ sinθ + Q sin²θ (P = |A e1|²,
+/// Q = |A e2|², S = (A e1)·(A e2)), and the centre's reach ρ cos θ, so F = ρ cos θ ± h:
+/// three numbers and a sine and cosine a step, no rotation. F is concave wherever ρ exceeds
+/// the largest radius of curvature a²/c; the search brackets and bisects as the general one.
+fn ellipsoid_cylinder(
+    body: &Placed,
+    (e1, e2, rho): (Vec3, Vec3, f64),
+    radius: f64,
+    inside: bool,
+) -> Option<ContactGeometry> {
+    let ax = body.shape.semi_axes;
+    let b1 = body.orientation.rotate_inv(e1).mul_elem(ax);
+    let b2 = body.orientation.rotate_inv(e2).mul_elem(ax);
+    let (p, q, sx) = (b1.dot(b1), b2.dot(b2), b1.dot(b2));
+    // Apart for sure: inside, the reach is at most ρ plus the largest extent across the axis
+    // (the larger eigenvalue's root); outside, at least the nearest reach along e1.
+    if inside {
+        let big = 0.5 * (p + q) + (0.25 * (p - q) * (p - q) + sx * sx).sqrt();
+        if rho + big.sqrt() < radius {
+            return None;
+        }
+    } else if rho - p.sqrt() > radius {
+        return None;
+    }
+    let sign = if inside { 1.0 } else { -1.0 };
+    // F, F′, F″ at θ.
+    let eval = |theta: f64| {
+        let (sn, cs) = theta.sin_cos();
+        let qq = p * cs * cs + 2.0 * sx * cs * sn + q * sn * sn;
+        let d1 = 2.0 * ((q - p) * cs * sn + sx * (cs * cs - sn * sn));
+        let d2 = 2.0 * ((q - p) * (cs * cs - sn * sn) - 4.0 * sx * cs * sn);
+        let h = qq.sqrt();
+        let (h1, h2) = (d1 / (2.0 * h), d2 / (2.0 * h) - d1 * d1 / (4.0 * h * qq));
+        (
+            rho * cs + sign * h,
+            -rho * sn + sign * h1,
+            -rho * cs + sign * h2,
+        )
+    };
+    let bound = ax.max_elem();
+    let alpha = if rho > bound {
+        (bound / rho).asin()
+    } else {
+        std::f64::consts::PI
+    };
+    let (mut lo, mut hi, mut theta) = (-alpha, alpha, 0.0);
+    let mut before = hi - lo;
+    let (mut f, mut df, mut d2f) = eval(theta);
+    for _ in 0..MAX_CYLINDER_STEPS {
+        if df > 0.0 {
+            lo = theta;
+        } else {
+            hi = theta;
+        }
+        let newton = theta - df / d2f;
+        let take = d2f < 0.0 && newton > lo && newton < hi && (newton - theta).abs() < 0.5 * before;
+        let next = if take { newton } else { 0.5 * (lo + hi) };
+        let step = next - theta;
+        before = step.abs();
+        theta = next;
+        (f, df, d2f) = eval(theta);
+        if !(step.abs() > if take { NEWTON_DONE } else { 1e-13 }) {
+            break;
+        }
+    }
+    let distance = if inside { radius - f } else { f - radius };
+    if !(distance < 0.0 || distance.is_nan()) {
+        return None;
+    }
+    let (sn, cs) = theta.sin_cos();
+    let u = e1 * cs + e2 * sn;
+    let deep = body.support(u * sign);
+    Some(plane_geometry(body, u * -sign, deep, distance))
+}
+
+/// Steps of [`cylinder_overlap`]'s search at most (Newton's, or bisections of its bracket;
+/// it stops after a Newton step below [`NEWTON_DONE`] or a bisection below 1e-13 rad).
+const MAX_CYLINDER_STEPS: usize = 60;
+
+/// A Newton step of [`cylinder_overlap`] below this (rad) ends the search: the angle is then
+/// off by about its square times F‴/F″, and the reach by F″ times that squared, far below
+/// round-off.
+const NEWTON_DONE: f64 = 1e-8;
+
 /// The plane contact of `body` with its deepest point `deep` at `distance` along `n`.
 fn plane_geometry(body: &Placed, n: Vec3, deep: Vec3, distance: f64) -> ContactGeometry {
     let on_plane = deep - n * distance;
