@@ -405,7 +405,7 @@ pub fn cylinder_overlap(
     let w = body.position - center;
     let radial = w - a * w.dot(a);
     let rho = radial.norm();
-    if !(rho > 1e-300) {
+    if rho.is_nan() || rho <= 1e-300 {
         return None;
     }
     // Every point of the body is within `bound` of its centre, so its reach is within
@@ -476,7 +476,7 @@ pub fn cylinder_overlap(
         before = step.abs();
         theta = next;
         (f, t, u, s) = at(theta);
-        if !(step.abs() > if take { NEWTON_DONE } else { 1e-13 }) {
+        if step.is_nan() || step.abs() <= if take { NEWTON_DONE } else { 1e-13 } {
             break;
         }
     }
@@ -548,7 +548,7 @@ fn ellipsoid_cylinder(
         before = step.abs();
         theta = next;
         (f, df, d2f) = eval(theta);
-        if !(step.abs() > if take { NEWTON_DONE } else { 1e-13 }) {
+        if step.is_nan() || step.abs() <= if take { NEWTON_DONE } else { 1e-13 } {
             break;
         }
     }
