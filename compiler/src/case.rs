@@ -121,6 +121,15 @@ struct ParamEnv<'a> {
 /// is evaluated; each link is a level of recursion, and a case file could hold 10^5 of them.
 pub const MAX_PARAM_DEPTH: usize = 16;
 
+/// The kinds of unit E0120 refuses where they would be off by 2π.
+#[derive(Debug, Clone, Copy)]
+enum Refused {
+    /// `Hz` in an angular speed.
+    HertzForTurns,
+    /// `rpm`, `rad` or `deg` in a rate of particles.
+    TurnsForCounts,
+}
+
 impl Env for ParamEnv<'_> {
     fn param_expr(&self, name: &str) -> Option<(&Expr, bool)> {
         let p = self.params.get(name)?;
@@ -2513,6 +2522,7 @@ impl Ctx {
                         seed,
                     })
                 } else {
+                    self.no_turns_for_counts(&pf, "rate", env);
                     let rate = pf.positive("rate", FREQ, Some("1000 Hz"), env, &mut self.diags)?;
                     let start = pf
                         .num(
@@ -2612,15 +2622,46 @@ impl Ctx {
     /// periodic phenomena and rad/s for angular velocity (BIPM, SI Brochure, 9th ed., 2019,
     /// Table 4 and its notes).
     fn no_hertz_for_turns(&mut self, f: &Fields, key: &str, env: &dyn Env) {
-        let hertz = |u: &UnitFactor| u.symbol.ends_with("Hz");
-        let help = "write `rpm` or `rad/s`: one turn a second is `60 rpm` or `6.2832 rad/s`";
-        for u in f.unit_factors(key).into_iter().filter(|u| hertz(u)) {
+        self.refuse_units(f, key, env, Refused::HertzForTurns);
+    }
+
+    /// Refuses the angle units (`rpm`, `rad`, `deg`) in the particle rate `key` of `f`: the
+    /// mistake opposite to [`Checker::no_hertz_for_turns`]'s. `600 rpm` has the dimension of
+    /// a rate, but it is 62.8 per second (2π rad a turn), not the 10 a second meant.
+    fn no_turns_for_counts(&mut self, f: &Fields, key: &str, env: &dyn Env) {
+        self.refuse_units(f, key, env, Refused::TurnsForCounts);
+    }
+
+    /// E0120 for a unit of the wrong kind in `key` of `f`, written directly or in the
+    /// parameters it names (and their `--set` or study values).
+    fn refuse_units(&mut self, f: &Fields, key: &str, env: &dyn Env, kind: Refused) {
+        let bad = |u: &UnitFactor| match kind {
+            Refused::HertzForTurns => u.symbol.ends_with("Hz"),
+            Refused::TurnsForCounts => matches!(u.symbol.as_str(), "rpm" | "rad" | "deg"),
+        };
+        let (what, reads, help) = match kind {
+            Refused::HertzForTurns => (
+                "an angular speed",
+                "would read as radians, not turns, per second",
+                "write `rpm` or `rad/s`: one turn a second is `60 rpm` or `6.2832 rad/s`",
+            ),
+            Refused::TurnsForCounts => (
+                "a rate of particles",
+                "would count radians, 2π a turn, not particles",
+                "write it in `Hz`: 600 a minute is `10 Hz`",
+            ),
+        };
+        let label = match kind {
+            Refused::HertzForTurns => "a frequency unit",
+            Refused::TurnsForCounts => "an angle unit",
+        };
+        for u in f.unit_factors(key).into_iter().filter(|u| bad(u)) {
             self.err(
                 Diagnostic::error(
                     "E0120",
-                    format!("`{key}` is an angular speed: `{}` would read as radians, not turns, per second", u.symbol),
+                    format!("`{key}` is {what}: `{}` {reads}", u.symbol),
                     u.span,
-                    "a frequency unit",
+                    label,
                 )
                 .with_help(help),
             );
@@ -2642,22 +2683,22 @@ impl Ctx {
             };
             let (mut units, mut names) = (vec![], vec![]);
             crate::fields::expr_parts(e, &mut units, &mut names);
-            if let Some(u) = units.into_iter().find(|u| hertz(u)) {
+            if let Some(u) = units.into_iter().find(|u| bad(u)) {
                 let d = if overridden {
                     Diagnostic::error(
                         "E0120",
-                        format!("`{key}` is an angular speed, and the value given to parameter `{name}` is in `{}`, which would read as radians, not turns, per second", u.symbol),
+                        format!("`{key}` is {what}, and the value given to parameter `{name}` is in `{}`, which {reads}", u.symbol),
                         value_span,
                         format!("`{name}` is set in `{}`", u.symbol),
                     )
                 } else {
                     Diagnostic::error(
                         "E0120",
-                        format!("`{key}` is an angular speed, and parameter `{name}` is written in `{}`, which would read as radians, not turns, per second", u.symbol),
+                        format!("`{key}` is {what}, and parameter `{name}` is written in `{}`, which {reads}", u.symbol),
                         u.span,
-                        "a frequency unit",
+                        label,
                     )
-                    .with_label(value_span, format!("`{name}` used as an angular speed"))
+                    .with_label(value_span, format!("`{name}` used as {what}"))
                 };
                 self.err(d.with_help(help));
                 return;

@@ -466,6 +466,45 @@ fn e0120_hertz_for_an_angular_speed() {
     assert!(!check(&src).diagnostics.iter().any(|d| d.code == "E0120"));
 }
 
+/// The opposite mistake: a pour's rate of particles in `rpm` (or `rad/s`) would count 2π
+/// per turn, `600 rpm` inserting 62.8 particles a second instead of the 10 meant. Refused
+/// where written and through a parameter; `Hz` is fine.
+#[test]
+fn e0120_turns_for_a_rate_of_particles() {
+    let pour = |rate: &str| {
+        base_with(
+            "    lattice { spacing = 2.2 mm, margin = 1.1 mm, count = count }",
+            &format!("    pour {{ count = 50, rate = {rate}, region = box {{ min = (0, 0, 40) mm, max = (20, 20, 60) mm }} }}"),
+        )
+    };
+    let src = pour("600 rpm");
+    let d = expect(
+        &src,
+        "E0120",
+        "`rate` is a rate of particles: `rpm` would count radians, 2π a turn, not particles",
+        "rpm",
+    );
+    assert!(help(&d).contains("`10 Hz`"), "{}", help(&d));
+    expect(&pour("10 rad/s"), "E0120", "`rad` would count radians", "rad");
+    let src = format!("param feed = 600 rpm\n{}", pour("feed"));
+    let d = expect(
+        &src,
+        "E0120",
+        "`rate` is a rate of particles, and parameter `feed` is written in `rpm`",
+        "rpm",
+    );
+    assert_eq!(
+        src.get(d.labels[1].span.start..d.labels[1].span.end),
+        Some("feed")
+    );
+    let src = pour("10 Hz");
+    assert!(
+        !check(&src).diagnostics.iter().any(|d| d.code == "E0120"),
+        "{}",
+        listing(&src, &check(&src))
+    );
+}
+
 #[test]
 fn e0112_dimensional_exponent_or_argument() {
     let src = base_with("param count = 100", "param x = 2^(1 s)\nparam count = 100");
