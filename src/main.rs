@@ -518,6 +518,23 @@ fn cmd_run(
     };
     if resume.is_some() {
         eprintln!("resumed at step {} (t = {:.6} s)", sim.steps(), sim.time());
+        // A run whose end the checkpoint has passed would take no step and say `ok`: most
+        // often a `--set` of the duration mistyped.
+        let end = scene.schedule.end_time;
+        if sim.time() > end + 0.5 * dt {
+            eprintln!(
+                "error: the checkpoint is at t = {} s, past this run's end at {} s: nothing would be run; lengthen the run (its `run` durations, or the parameter they read with --set)",
+                dem_runtime::output::time_text(sim.time()),
+                dem_runtime::output::time_text(end)
+            );
+            return ExitCode::from(1);
+        }
+        if sim.time() > end - 0.5 * dt {
+            eprintln!(
+                "note: the checkpoint is at this run's end (t = {} s): nothing is left to run; lengthen the run to go on",
+                dem_runtime::output::time_text(end)
+            );
+        }
     }
     // Ctrl-C raises the stop flag: the engine finishes the step, writes a final frame and a
     // checkpoint, and returns `interrupted`. A second Ctrl-C exits at once.

@@ -116,6 +116,29 @@ fn steps_then_resume_equals_one_run() {
     assert_eq!(summary(&three)["steps"], 350);
     let c = std::fs::read_to_string(three.join("settle.csv")).expect("csv");
     assert_eq!(a, c);
+    // A run that ends before the checkpoint (a mistyped duration) is refused, not run as
+    // zero steps that say `ok`.
+    let o = dem()
+        .arg("run")
+        .arg(&case)
+        .args([
+            "--set",
+            "count=400",
+            "--set",
+            "duration=2 ms",
+            "--resume",
+            &ck3,
+            "--out",
+        ])
+        .arg(tmp("short"))
+        .output()
+        .expect("runs");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("the checkpoint is at t = 0.0035 s, past this run's end at 0.002 s"),
+        "{err}"
+    );
 }
 
 #[cfg(unix)]

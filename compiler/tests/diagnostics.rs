@@ -485,7 +485,12 @@ fn e0120_turns_for_a_rate_of_particles() {
         "rpm",
     );
     assert!(help(&d).contains("`10 Hz`"), "{}", help(&d));
-    expect(&pour("10 rad/s"), "E0120", "`rad` would count radians", "rad");
+    expect(
+        &pour("10 rad/s"),
+        "E0120",
+        "`rad` would count radians",
+        "rad",
+    );
     let src = format!("param feed = 600 rpm\n{}", pour("feed"));
     let d = expect(
         &src,

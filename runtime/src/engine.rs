@@ -2537,6 +2537,57 @@ impl Fingerprint {
             // The resolved step below stands for the schedule's (fixed or automatic) one.
             if let Some(sched) = o.get_mut("schedule").and_then(|v| v.as_object_mut()) {
                 sched.remove("dt");
+                // Outputs by their file, so that a difference names it.
+                for out in sched
+                    .get_mut("outputs")
+                    .and_then(|v| v.as_array_mut())
+                    .into_iter()
+                    .flatten()
+                {
+                    let file = out
+                        .pointer("/kind")
+                        .and_then(|k| k.as_object())
+                        .and_then(|k| k.values().next())
+                        .and_then(|v| v.get("path"))
+                        .cloned();
+                    if let (Some(f), Some(o)) = (file, out.as_object_mut()) {
+                        o.insert("name".into(), f);
+                    }
+                }
+            }
+            // Interactions by their materials' names, their parameters by name.
+            let names: Vec<String> = scene.materials.iter().map(|m| m.name.clone()).collect();
+            let name = |v: Option<&serde_json::Value>| {
+                v.and_then(|v| v.as_u64())
+                    .and_then(|k| names.get(k as usize))
+                    .cloned()
+                    .unwrap_or_default()
+            };
+            for it in o
+                .get_mut("interactions")
+                .and_then(|v| v.as_array_mut())
+                .into_iter()
+                .flatten()
+                .filter_map(|v| v.as_object_mut())
+            {
+                let pair = it
+                    .get("materials")
+                    .and_then(|m| m.as_array())
+                    .map(|m| format!("{} ~ {}", name(m.first()), name(m.get(1))));
+                if let Some(pair) = pair {
+                    it.insert("name".into(), pair.into());
+                }
+                let params: Option<serde_json::Map<String, serde_json::Value>> =
+                    it.get("params").and_then(|p| p.as_array()).map(|p| {
+                        p.iter()
+                            .filter_map(|kv| {
+                                Some((kv.get(0)?.as_str()?.to_string(), kv.get(1)?.clone()))
+                            })
+                            .collect()
+                    });
+                if let Some(params) = params {
+                    it.insert("params".into(), params.into());
+                }
             }
             o.remove("name");
             o.insert("dt".into(), serde_json::json!(dt));

@@ -353,6 +353,17 @@ fn bad_checkpoints_are_clear_errors() {
     let e = Simulation::resume(&sc, laws(), 2.0 * DT, Path::new("."), &good).unwrap_err();
     assert!(e.to_string().contains("different scene"), "{e}");
     assert!(e.to_string().contains("dt: "), "{e}");
+    // A pair's parameter is named by the pair's materials and the parameter's name.
+    let mut other = sc.clone();
+    other.interactions[0].params = vec![("friction".into(), 0.9)];
+    let names = |k: usize| sc.materials[sc.interactions[0].materials[k]].name.clone();
+    let e = Simulation::resume(&other, laws(), DT, Path::new("."), &good).unwrap_err();
+    let want = format!(
+        "interactions[{} ~ {}].params.friction: absent in the checkpoint, 0.9 now",
+        names(0),
+        names(1)
+    );
+    assert!(e.to_string().contains(&want), "{e}");
     // Another end time is the same scene: the run goes on to the new end.
     let mut longer = sc.clone();
     longer.schedule.end_time *= 2.0;
