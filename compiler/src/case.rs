@@ -25,6 +25,11 @@ pub const MAX_CLUMP_SPHERES: usize = 10_000;
 /// (Torquato, Uche & Stillinger 2006); random placement beyond it cannot succeed.
 pub const RSA_JAMMING: f64 = 0.384;
 
+/// W0102 above this fill of a random placement's room: about what `run`'s random sequential
+/// addition (200 attempts a particle, and 10 000 more) reaches in a large region (33.9 % of
+/// a cube of 80 radii, docs/performance.md).
+pub const RSA_REACHED: f64 = 0.33;
+
 const DENSITY: Dim = Dim::of(1, -3, 0, 0);
 const PRESSURE: Dim = Dim::of(1, -1, -2, 0);
 const LENGTH: Dim = Dim::of(0, 1, 0, 0);
@@ -2495,13 +2500,24 @@ impl Ctx {
                     // The engine places non-overlapping bounding spheres (any orientation
                     // then fits), so the jamming limit is on their volume, not the shape's
                     // (where the radius here is the engine's; else on the shape's volume).
-                    let rv: f64 = (0..3).map(|i| region.max[i] - region.min[i]).product();
+                    // The engine keeps each bounding sphere wholly inside the region, and next
+                    // to a face the packing thins: the room is the region less one radius
+                    // along each axis (what `run` reaches then matches the random sequential
+                    // addition figures below: in cubes of 10 to 80 radii, 38 % to 34 % of it,
+                    // docs/performance.md).
+                    let rv: f64 = (0..3)
+                        .map(|i| (region.max[i] - region.min[i] - radius).max(0.0))
+                        .product();
                     let bounding = if exact_bound {
                         4.0 / 3.0 * std::f64::consts::PI * radius.powi(3)
                     } else {
                         volume
                     };
-                    let frac = count as f64 * bounding / rv;
+                    let frac = if rv > 0.0 {
+                        count as f64 * bounding / rv
+                    } else {
+                        f64::INFINITY
+                    };
                     if frac > RSA_JAMMING {
                         let span = pf
                             .get("count")
@@ -2512,9 +2528,17 @@ impl Ctx {
                         } else {
                             "particles"
                         };
-                        self.err(Diagnostic::error("E0303", format!("{count} {what} would fill {:.0} % of the region; random placement jams at 38 %", frac * 100.0), span, "cannot be placed")
-                            .with_help("random sequential addition stops near a volume fraction of 0.384 (Torquato et al. 2006), and places each particle's bounding sphere clear of the others: use `pour`, a lattice, or a larger region"));
+                        self.err(Diagnostic::error("E0303", format!("{count} {what} would fill {:.0} % of the region (less one radius along each axis); random placement jams at 38 %", (frac * 100.0).min(1e6)), span, "cannot be placed")
+                            .with_help("random sequential addition stops near a volume fraction of 0.384 (Torquato et al. 2006), and places each particle's bounding sphere clear of the others and inside the region: use `pour`, a lattice, or a larger region"));
                         return None;
+                    }
+                    if frac > RSA_REACHED {
+                        let span = pf
+                            .get("count")
+                            .map(|f| f.value.span())
+                            .unwrap_or(b.kind.span);
+                        self.err(Diagnostic::warning("W0102", format!("{count} particles would fill {:.0} % of the region (less one radius along each axis): `run` may not place them all", frac * 100.0), span, "near the random-placement limit")
+                            .with_help("within its 200 attempts a particle, random sequential addition reaches about 34 % of a large region (38 % of a small one, where its 10 000 attempts more count for more): use `pour`, a lattice, or a larger region"));
                     }
                     Some(Placement::Random {
                         region,

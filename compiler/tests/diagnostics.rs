@@ -809,6 +809,29 @@ fn e0303_placement_does_not_fit() {
         "random { count = 300000 }",
     );
     expect(&src, "E0303", "random placement jams at 38 %", "300000");
+    // In a 10 mm cube of 1 mm spheres the room is (10 − 1)³ mm³: 85 spheres are 49 % of it
+    // (35 % of the cube, which passed before and `run` then refused, placing 66); 60 are
+    // 34 %, near what `run` reaches (W0102); 50 are 29 %, fine.
+    let small = |n: u32| {
+        base_with(
+            "lattice { spacing = 2.2 mm, margin = 1.1 mm, count = count }",
+            &format!("random {{ count = {n}, region = box {{ min = (0, 0, 0) mm, max = (10, 10, 10) mm }} }}"),
+        )
+    };
+    expect(
+        &small(85),
+        "E0303",
+        "85 particles would fill 49 % of the region (less one radius along each axis)",
+        "85",
+    );
+    expect(
+        &small(60),
+        "W0102",
+        "60 particles would fill 34 % of the region (less one radius along each axis): `run` may not place them all",
+        "60",
+    );
+    let c = check(&small(50));
+    assert!(c.diagnostics.is_empty(), "{}", listing(&small(50), &c));
 }
 
 #[test]
