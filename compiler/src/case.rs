@@ -404,6 +404,78 @@ impl Ctx {
         }
     }
 
+    /// E0310 for a mesh wall none of whose triangles meets the domain once scaled: most often an
+    /// STL in millimetres without `scale = 0.001` (as E0305 is for a particle file). A file
+    /// that cannot be read is left to `run`, which names the line.
+    fn mesh_in_domain(&mut self, w: &Named<&Decl>, path: &Path, scale: f64, dom: &Domain) {
+        let Some(tris) = std::fs::read(path)
+            .ok()
+            .and_then(|b| dem_runtime::mesh::parse_stl(&b, path).ok())
+        else {
+            return;
+        };
+        if tris.is_empty() || (0..3).any(|i| dom.max[i] <= dom.min[i]) {
+            return;
+        }
+        let bounds = |k: f64| {
+            let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+            for v in tris.iter().flatten() {
+                for i in 0..3 {
+                    lo[i] = lo[i].min(v[i] * k);
+                    hi[i] = hi[i].max(v[i] * k);
+                }
+            }
+            (lo, hi)
+        };
+        // Exact: a triangle of the scaled mesh meets the domain's box.
+        let within = |k: f64| {
+            let (lo, hi) = (
+                dem_runtime::math::Vec3::from_array(dom.min),
+                dem_runtime::math::Vec3::from_array(dom.max),
+            );
+            tris.iter().any(|t| {
+                let p = |x: [f64; 3]| dem_runtime::math::Vec3::new(x[0] * k, x[1] * k, x[2] * k);
+                dem_runtime::mesh::triangle_meets_box([p(t[0]), p(t[1]), p(t[2])], lo, hi)
+            })
+        };
+        let (lo, hi) = bounds(scale);
+        if within(scale) {
+            return;
+        }
+        let v = |a: [f64; 3]| {
+            format!(
+                "({}, {}, {}) m",
+                fmt_num(a[0]),
+                fmt_num(a[1]),
+                fmt_num(a[2])
+            )
+        };
+        let help = if within(scale * 1e-3) {
+            format!(
+                "the file's coordinates look like millimetres: give the wall `scale = {}`",
+                fmt_num(scale * 1e-3)
+            )
+        } else {
+            "check the file's units and the wall's `scale` (the file's coordinates times `scale` are metres)".to_string()
+        };
+        self.err(
+            Diagnostic::error(
+                "E0310",
+                format!(
+                    "mesh wall `{}` does not reach into the domain: its triangles span {} to {}, the domain {} to {}",
+                    w.name.name,
+                    v(lo),
+                    v(hi),
+                    v(dom.min),
+                    v(dom.max)
+                ),
+                w.name.span,
+                "outside the domain",
+            )
+            .with_help(help),
+        );
+    }
+
     fn file_exists(&mut self, p: &str, span: Span, what: &str) {
         let full = self.resolve_path(p);
         if !full.is_file() {
@@ -961,6 +1033,16 @@ impl Ctx {
         let mut wall_mats: Vec<(usize, Span)> = vec![];
         for w in &walls {
             let wall = self.wall(w, &penv, &mut lookup_mat);
+            if let Some((
+                Wall {
+                    kind: WallKind::Mesh { path, scale },
+                    ..
+                },
+                _,
+            )) = &wall
+            {
+                self.mesh_in_domain(w, Path::new(path), *scale, &dom);
+            }
             if let Some((wall, span)) = wall {
                 used_mats.insert(wall.material);
                 wall_mats.push((wall.material, span));

@@ -834,6 +834,58 @@ fn e0303_placement_does_not_fit() {
     assert!(c.diagnostics.is_empty(), "{}", listing(&small(50), &c));
 }
 
+/// A mesh wall whose STL is in millimetres, without `scale`: read as metres it passes the
+/// 60 mm domain by (its bounding box encloses the domain, but no triangle meets it), so the
+/// walls would silently not be there. With `scale = 0.001` it is accepted.
+#[test]
+fn e0310_a_mesh_wall_outside_the_domain() {
+    let dir = temp_dir("e0310");
+    // A V-shaped hopper from the slot at z = 0 (x = ±4 mm) up to x = ±50 at z = 80 mm.
+    let stl = "solid v
+facet normal 0 0 1
+outer loop
+vertex -4 0 0
+vertex -50 0 80
+vertex -50 60 80
+endloop
+endfacet
+facet normal 0 0 1
+outer loop
+vertex 4 0 0
+vertex 50 60 80
+vertex 50 0 80
+endloop
+endfacet
+endsolid v
+";
+    std::fs::write(dir.join("v.stl"), stl).unwrap();
+    let opts = Options {
+        base_dir: Some(dir.clone()),
+        ..Default::default()
+    };
+    let src = base_plus("wall hopper = mesh { file = \"v.stl\", material = glass }");
+    let c = check_with(&src, &opts);
+    let d = expect_in(
+        &src,
+        &c,
+        "E0310",
+        "mesh wall `hopper` does not reach into the domain: its triangles span (-50, 0, 0) m to (50, 60, 80) m",
+        "hopper",
+    );
+    assert!(
+        help(&d).contains("give the wall `scale = 0.001`"),
+        "{}",
+        help(&d)
+    );
+    let src = base_plus("wall hopper = mesh { file = \"v.stl\", scale = 0.001, material = glass }");
+    let c = check_with(&src, &opts);
+    assert!(
+        !c.diagnostics.iter().any(|d| d.code == "E0310"),
+        "{}",
+        listing(&src, &c)
+    );
+}
+
 #[test]
 fn e0304_file_not_found() {
     let dir = temp_dir("e0304");

@@ -70,6 +70,35 @@ impl Feature {
     }
 }
 
+/// Whether triangle `t` meets the axis-aligned box `lo`..`hi` (boundaries included): the
+/// separating-axis test on the box's three axes, the triangle's normal and the nine cross
+/// products of their edges (Akenine-Möller, "Fast 3D triangle-box overlap testing", J.
+/// Graphics Tools 6, 2001).
+pub fn triangle_meets_box(t: [Vec3; 3], lo: Vec3, hi: Vec3) -> bool {
+    let c = (lo + hi) * 0.5;
+    let h = (hi - lo) * 0.5;
+    let v = [t[0] - c, t[1] - c, t[2] - c];
+    let e = [v[1] - v[0], v[2] - v[1], v[0] - v[2]];
+    // Apart along `axis` when the triangle's projection lies beyond the box's radius there.
+    let apart = |axis: Vec3| {
+        let p = [axis.dot(v[0]), axis.dot(v[1]), axis.dot(v[2])];
+        let r = h.x * axis.x.abs() + h.y * axis.y.abs() + h.z * axis.z.abs();
+        let (mn, mx) = (p[0].min(p[1]).min(p[2]), p[0].max(p[1]).max(p[2]));
+        mn > r || mx < -r
+    };
+    let units = [
+        Vec3::new(1.0, 0.0, 0.0),
+        Vec3::new(0.0, 1.0, 0.0),
+        Vec3::new(0.0, 0.0, 1.0),
+    ];
+    if units.iter().any(|&u| apart(u)) || apart(e[0].cross(e[1])) {
+        return false;
+    }
+    !units
+        .iter()
+        .any(|&u| e.iter().any(|&ed| apart(u.cross(ed))))
+}
+
 /// The point of triangle (a, b, c) closest to `p`, and which feature it lies on
 /// (Ericson, *Real-Time Collision Detection*, 2005, §5.1.5).
 pub fn closest_point_on_triangle(p: Vec3, a: Vec3, b: Vec3, c: Vec3) -> (Vec3, Feature) {
@@ -720,6 +749,57 @@ fn flat_patches(vertices: &[Vec3], triangles: &[[u32; 3]], normals: &[Vec3]) -> 
 
 #[cfg(test)]
 mod tests {
+
+    /// A triangle and a unit box: apart along a box axis and along the triangle's normal
+    /// (cutting past a corner, passing beside an edge), and meeting across a corner, through
+    /// the box and with a vertex inside.
+    #[test]
+    fn triangle_box_overlap_cases() {
+        let (lo, hi) = (Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 1.0, 1.0));
+        let v = Vec3::new;
+        let meets = |t: [Vec3; 3]| triangle_meets_box(t, lo, hi);
+        assert!(!meets([
+            v(2.0, 0.0, 0.0),
+            v(3.0, 0.0, 0.0),
+            v(2.0, 1.0, 0.0)
+        ]));
+        // The plane x + y + z = 3.2 misses the box (its corner reaches 3), though the
+        // triangle's bounding box covers it.
+        assert!(!meets([
+            v(3.2, 0.0, 0.0),
+            v(0.0, 3.2, 0.0),
+            v(0.0, 0.0, 3.2)
+        ]));
+        assert!(meets([
+            v(2.9, 0.0, 0.0),
+            v(0.0, 2.9, 0.0),
+            v(0.0, 0.0, 2.9)
+        ]));
+        // A long thin triangle in the plane x + y = 2.2 passing beside the edge x = y = 1,
+        // and in x + y = 1.8, through the box.
+        assert!(!meets([
+            v(-1.0, 3.2, 0.5),
+            v(3.2, -1.0, 0.5),
+            v(3.2, -1.0, 0.6)
+        ]));
+        assert!(meets([
+            v(-1.0, 2.8, 0.5),
+            v(2.8, -1.0, 0.5),
+            v(2.8, -1.0, 0.6)
+        ]));
+
+        assert!(meets([
+            v(0.5, 0.5, 0.5),
+            v(5.0, 0.0, 0.0),
+            v(0.0, 5.0, 9.0)
+        ]));
+        assert!(meets([
+            v(-1.0, -1.0, 0.5),
+            v(2.0, -1.0, 0.5),
+            v(0.5, 3.0, 0.5)
+        ]));
+    }
+
     use super::*;
 
     fn v(x: f64, y: f64, z: f64) -> Vec3 {
