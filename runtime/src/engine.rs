@@ -601,8 +601,10 @@ impl Simulation {
             let need = 2.0 * (2.0 * max_radius + skin);
             if self.pbox.periodic[ax] && self.pbox.len.get(ax) <= need {
                 return Err(invalid(format!(
-                    "the periodic box is {} m long along axis {ax}, it must exceed {need} m (twice the largest sphere diameter plus skin)",
-                    self.pbox.len.get(ax)
+                    "the periodic box is {} m long along {}, it must exceed {} m: twice the largest collision sphere's diameter plus the neighbour skin (half the smallest radius), so that no pair meets two images of each other",
+                    crate::output::time_text(self.pbox.len.get(ax)),
+                    ["x", "y", "z"][ax],
+                    crate::output::time_text(need)
                 )));
             }
         }

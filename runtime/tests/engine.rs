@@ -499,6 +499,37 @@ fn unwritable_output_folder_is_an_error() {
     assert!(matches!(e, RuntimeError::Io { .. }), "{e}");
 }
 
+/// A periodic slab too thin for the minimum image (spheres of radius 1 mm across 4.5 mm of
+/// y: it must exceed 2 × (2 mm + 0.5 mm) = 5 mm) is refused before the first step, naming
+/// the axis by its letter and the length needed.
+#[test]
+fn a_too_thin_periodic_slab_is_refused_naming_its_axis() {
+    let r = 1e-3;
+    let mut sc = scene(vec![material("m", 2500.0, 5e6, 0.3)], r, &[[0, 0]], 0.01);
+    sc.domain.min[1] = -0.00225;
+    sc.domain.max[1] = 0.00225;
+    sc.domain.periodic = [false, true, false];
+    sc.groups.push(lattice_group(
+        0,
+        0,
+        Aabb {
+            min: [-0.005, -0.002, -0.005],
+            max: [0.005, 0.002, 0.005],
+        },
+        0.004,
+        0.0,
+        2,
+    ));
+    let e = Simulation::new(&sc, vec![hertz_mindlin(0.9, 0.0)], 1e-5, Path::new("."))
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+    assert!(
+        e.contains("the periodic box is 0.0045 m long along y, it must exceed 0.005 m"),
+        "{e}"
+    );
+}
+
 #[test]
 fn periodic_axes_wrap_and_interact_across() {
     // Two spheres touching across the periodic x faces push each other apart through the
