@@ -571,7 +571,7 @@ fn call(func: &Ident, args: &[(CVal, Span)], span: Span) -> R {
             let (mut acc, mut d) = scalar(0)?;
             for i in 1..args.len() {
                 let (x, dx) = scalar(i)?;
-                d = same(d, acc, dx, x).ok_or_else(|| mismatch("compare", args[0].1, &d.to_string(), args[i].1, &dx.to_string()))?;
+                d = same(d, acc, dx, x).ok_or_else(|| mismatch(&format!("take the `{name}` of"), args[0].1, &d.to_string(), args[i].1, &dx.to_string()))?;
                 acc = if name == "min" { acc.min(x) } else { acc.max(x) };
             }
             Ok(CVal::Num(acc, d))
@@ -584,7 +584,7 @@ fn call(func: &Ident, args: &[(CVal, Span)], span: Span) -> R {
             arity(2)?;
             let (y, dy) = scalar(0)?;
             let (x, dx) = scalar(1)?;
-            same(dy, y, dx, x).ok_or_else(|| mismatch("compare", args[0].1, &dy.to_string(), args[1].1, &dx.to_string()))?;
+            same(dy, y, dx, x).ok_or_else(|| mismatch("take `atan2` of", args[0].1, &dy.to_string(), args[1].1, &dx.to_string()))?;
             Ok(CVal::Num(y.atan2(x), Dim::NONE))
         }
         _ => Err(Diagnostic::error("E0116", format!("`{name}` cannot be used in a declaration value"), func.span, "")

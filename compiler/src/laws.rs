@@ -1447,7 +1447,7 @@ impl Checker<'_> {
                             None => d = Some((*x, e.span)),
                             Some((d0, s0)) if d0 != *x => {
                                 return self.err(crate::eval::mismatch(
-                                    "compare",
+                                    &format!("take the `{name}` of"),
                                     s0,
                                     &d0.to_string(),
                                     e.span,
@@ -1484,7 +1484,7 @@ impl Checker<'_> {
                         Scalar(Dim::NONE)
                     }
                     (Some(a), Some(b)) => self.err(crate::eval::mismatch(
-                        "compare",
+                        "take `atan2` of",
                         exprs[0].span,
                         &a.to_string(),
                         exprs[1].span,

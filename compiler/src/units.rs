@@ -197,6 +197,10 @@ const NAMED: &[(Dim, &str, &str)] = &[
 
 impl fmt::Display for Dim {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        // N·m is a torque as often as an energy here (`rolling_torque`).
+        if *self == Dim::of(1, 2, -2, 0) {
+            return write!(f, "energy or torque (J or N*m)");
+        }
         if let Some((_, name, unit)) = NAMED.iter().find(|(d, _, _)| d == self) {
             return if *unit == "1" {
                 write!(f, "{name}")

@@ -440,8 +440,15 @@ fn unknown_function() {
     fails(
         &contact("normal_force = max(1 N, 1 m)"),
         "E0110",
-        "cannot compare force (N) and length (m)",
+        "cannot take the `max` of force (N) and length (m)",
         "1 m",
+    );
+    // N·m is named as what it is in a law, a torque as often as an energy.
+    fails(
+        &contact("normal_force = max(1 N, 1 J)"),
+        "E0110",
+        "cannot take the `max` of force (N) and energy or torque (J or N*m)",
+        "1 J",
     );
 }
 
