@@ -1013,6 +1013,7 @@ impl Ctx {
                                 _ => None,
                             };
                             match axis {
+                                Some(a) if dom.periodic[a] => self.err(Diagnostic::error("E0206", format!("periodic axis `{}` is given twice", ["x", "y", "z"][a]), it.span(), "again")),
                                 Some(a) => dom.periodic[a] = true,
                                 None => self.err(Diagnostic::error("E0207", "periodic axes are `x`, `y` and `z`", it.span(), "not an axis").with_help("write `periodic = [x, y]`")),
                             }
@@ -3473,6 +3474,30 @@ impl Ctx {
                     "start" => EventAction::StartMotion(wi),
                     _ => EventAction::StopMotion(wi),
                 };
+                if verb == "remove" {
+                    // Removed already: by an earlier `remove`, or by the wall's `remove_at`.
+                    let earlier = events
+                        .iter()
+                        .find(|e| e.action == action)
+                        .map(|e| e.time)
+                        .or_else(|| walls.get(wi).and_then(|x| x.remove_at));
+                    if let Some(t0) = earlier {
+                        self.err(
+                            Diagnostic::warning(
+                                "W0203",
+                                format!(
+                                    "wall `{}` is removed twice (at {} s and at {} s); it is gone after the first",
+                                    w.name,
+                                    fmt_num(t0.min(t)),
+                                    fmt_num(t0.max(t))
+                                ),
+                                w.span,
+                                "removed again",
+                            )
+                            .with_help("remove it once: a removed wall does not come back"),
+                        );
+                    }
+                }
                 events.push(Event { time: t, action });
             }
         }

@@ -707,6 +707,10 @@ fn e0206_field_given_twice() {
         "poisson",
     );
     assert!(d.span().start > src.find("poisson").unwrap());
+    // A periodic axis twice, on its second mention.
+    let src = base_with("walls = glass }", "walls = glass, periodic = [x, y, x] }");
+    let d = expect(&src, "E0206", "periodic axis `x` is given twice", "x");
+    assert!(d.span().start > src.find("[x").unwrap() + 1);
 }
 
 #[test]
@@ -1624,6 +1628,34 @@ fn w0201_event_after_the_end() {
         "an event at 1 s is after the end of the run (0.1 s)",
         "at 1 s: remove gate",
     );
+}
+
+/// A wall removed twice (by two events, or by an event after its own `remove_at`): said at
+/// the second removal, with both times.
+#[test]
+fn w0203_a_wall_removed_twice() {
+    let src = replace(
+        &base_plus(
+            "wall gate = plane { point = (0, 0, 100) mm, normal = (0, 0, 1), material = glass }",
+        ),
+        "    run 0.1 s\n",
+        "    run 0.1 s\n    at 5 ms: remove gate\n    at 6 ms: remove gate\n",
+    );
+    let d = expect_warning(
+        &src,
+        "W0203",
+        "wall `gate` is removed twice (at 0.005 s and at 0.006 s); it is gone after the first",
+        "gate",
+    );
+    assert!(d.span().start > src.find("6 ms").unwrap());
+    let src = replace(
+        &base_plus(
+            "wall gate = plane { point = (0, 0, 100) mm, normal = (0, 0, 1), material = glass, remove_at = 2 ms }",
+        ),
+        "    run 0.1 s\n",
+        "    run 0.1 s\n    at 5 ms: remove gate\n",
+    );
+    expect_warning(&src, "W0203", "(at 0.002 s and at 0.005 s)", "gate");
 }
 
 /// A run that is not a whole number of steps is rounded up to one: said when that runs more
