@@ -404,6 +404,63 @@ impl Ctx {
         }
     }
 
+    /// E0311 for a lattice that puts a particle on the wrong side of a plane or cylinder wall
+    /// (behind a plane's normal, outside a drum, inside a pillar), found with the engine's own
+    /// lattice and test (`placement::lattice`, `WallState::behind`), so that `check` refuses
+    /// what `run` would. Walls removed at t = 0 do not count.
+    fn lattice_behind_walls(
+        &mut self,
+        g: &Named<&Decl>,
+        (region, spacing, margin, count): (&Aabb, f64, f64, u64),
+        decls: &[Named<&Decl>],
+        walls: &[Wall],
+    ) {
+        let states: Vec<(usize, dem_runtime::walls::WallState)> = walls
+            .iter()
+            .enumerate()
+            .filter(|(_, w)| !matches!(w.kind, WallKind::Mesh { .. }))
+            .filter(|(_, w)| w.remove_at.is_none_or(|t| t > 0.0))
+            .filter_map(|(i, w)| {
+                dem_runtime::walls::WallState::from_scene(w, Path::new(""))
+                    .ok()
+                    .map(|s| (i, s))
+            })
+            .collect();
+        // The engine's lattice is a list of centres: above a million, left to `run` rather
+        // than have `check` hold it (24 bytes a centre).
+        if states.is_empty() || count > 1_000_000 {
+            return;
+        }
+        let Ok(centres) =
+            dem_runtime::placement::lattice(&g.name.name, region, spacing, margin, count)
+        else {
+            return;
+        };
+        for x in &centres {
+            if let Some((i, _)) = states.iter().find(|(_, s)| s.behind(*x)) {
+                let name = &walls[*i].name;
+                let mut d = Diagnostic::error(
+                    "E0311",
+                    format!(
+                        "the lattice of group `{}` puts a particle on the wrong side of wall `{name}`, at ({}, {}, {}) m",
+                        g.name.name,
+                        fmt_num(x.x),
+                        fmt_num(x.y),
+                        fmt_num(x.z)
+                    ),
+                    g.name.span,
+                    "starts behind a wall",
+                )
+                .with_help("a plane wall keeps particles on the side its normal points to, a cylinder inside (`inside = true`, the default) or outside as declared: move the region, or turn the wall's normal");
+                if let Some(w) = decls.get(*i) {
+                    d = d.with_label(w.name.span, "this wall");
+                }
+                self.err(d);
+                return;
+            }
+        }
+    }
+
     /// E0310 for a mesh wall none of whose triangles meets the domain once scaled: most often an
     /// STL in millimetres without `scale = 0.001` (as E0305 is for a particle file). A file
     /// that cannot be read is left to `run`, which names the line.
@@ -1140,6 +1197,20 @@ impl Ctx {
             self.no_hertz_for_turns(&f, "angular_velocity", &penv);
             let angular_velocity = self.vector_init(&f, "angular_velocity", FREQ, &penv);
             let orientation = self.orientation(&f, &penv);
+            if let Some(Placement::Lattice {
+                region,
+                spacing,
+                margin,
+                count,
+            }) = &placement
+            {
+                self.lattice_behind_walls(
+                    gdecl,
+                    (region, *spacing, *margin, *count),
+                    &walls,
+                    &out_walls,
+                );
+            }
             if let (Some(shape), Some(material), Some(placement)) = (shape, material, placement) {
                 out_groups.push(Group {
                     name: gdecl.name.name.clone(),

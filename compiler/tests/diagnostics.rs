@@ -395,14 +395,14 @@ fn a_rotating_cylinder_turns_about_its_own_axis_by_default() {
             other => panic!("{other:?}"),
         }
     };
-    let o = origin_of("wall drum = cylinder { center = (30, 30, 150) mm, axis = z, radius = 29 mm, material = glass, motion = rotate { axis = z, speed = 30 rpm } }");
+    let o = origin_of("wall drum = cylinder { center = (30, 30, 150) mm, axis = z, radius = 45 mm, material = glass, motion = rotate { axis = z, speed = 30 rpm } }");
     assert!(
         (o[0] - 0.03).abs() < 1e-15 && (o[1] - 0.03).abs() < 1e-15 && (o[2] - 0.15).abs() < 1e-15,
         "{o:?}"
     );
-    let o = origin_of("wall drum = cylinder { center = (30, 30, 150) mm, axis = z, radius = 29 mm, material = glass, motion = rotate { origin = (0, 0, 0) mm, axis = z, speed = 30 rpm } }");
+    let o = origin_of("wall drum = cylinder { center = (30, 30, 150) mm, axis = z, radius = 45 mm, material = glass, motion = rotate { origin = (0, 0, 0) mm, axis = z, speed = 30 rpm } }");
     assert_eq!(o, [0.0; 3]);
-    let o = origin_of("wall paddle = plane { point = (30, 30, 10) mm, normal = (1, 0, 0), material = glass, motion = rotate { axis = z, speed = 30 rpm } }");
+    let o = origin_of("wall paddle = plane { point = (0, 30, 10) mm, normal = (1, 0, 0), material = glass, motion = rotate { axis = z, speed = 30 rpm } }");
     assert_eq!(o, [0.0; 3]);
 }
 
@@ -888,6 +888,36 @@ endsolid v
         "{}",
         listing(&src, &c)
     );
+}
+
+/// A lattice that starts particles behind a wall is refused by `check`, as `run` would
+/// refuse it: a plane whose normal points away from the beads, and a drum the lattice's
+/// region pokes out of. The error names the particle's place and labels the wall.
+#[test]
+fn e0311_a_lattice_behind_a_wall() {
+    let src = base_plus(
+        "wall lid = plane { point = (0, 0, 100) mm, normal = (0, 0, 1), material = glass }",
+    );
+    let d = expect(
+        &src,
+        "E0311",
+        "the lattice of group `beads` puts a particle on the wrong side of wall `lid`, at (0.0011, 0.0011, 0.0011) m",
+        "beads",
+    );
+    assert_eq!(
+        src.get(d.labels[1].span.start..d.labels[1].span.end),
+        Some("lid")
+    );
+    // Turned to face the beads, the plane is fine.
+    let src = base_plus(
+        "wall lid = plane { point = (0, 0, 100) mm, normal = (0, 0, -1), material = glass }",
+    );
+    assert!(!check(&src).diagnostics.iter().any(|d| d.code == "E0311"));
+    // A drum of radius 20 mm about the box's axis: the lattice's corner beads are outside.
+    let src = base_plus(
+        "wall drum = cylinder { center = (30, 30, 150) mm, axis = z, radius = 20 mm, material = glass }",
+    );
+    expect(&src, "E0311", "on the wrong side of wall `drum`", "beads");
 }
 
 #[test]
