@@ -318,7 +318,7 @@ fn run_refuses_a_case_with_errors() {
 
 /// Particles a lattice puts behind a plane wall, or outside a drum they should fill, are
 /// refused before the first step with the wall's name (before, the run stopped on an overlap
-/// of many radii, which named no cause).
+/// of many radii, which named no cause); `check` refuses them first (E0311).
 #[test]
 fn run_refuses_particles_that_start_behind_a_wall() {
     let dir = tmp("behind");
@@ -345,10 +345,13 @@ fn run_refuses_particles_that_start_behind_a_wall() {
             .expect("runs");
         assert_eq!(out.status.code(), Some(1));
         let err = String::from_utf8_lossy(&out.stderr);
+        // `check`'s E0311 now, before the engine (which refuses it too:
+        // runtime/tests/engine.rs).
         assert!(
-            err.contains(&format!(
-                "placement of group `beads`: a particle starts on the wrong side of wall `{name}`"
-            )),
+            err.contains("E0311")
+                && err.contains(&format!(
+                    "the lattice of group `beads` puts a particle on the wrong side of wall `{name}`"
+                )),
             "{err}"
         );
     }

@@ -280,11 +280,12 @@ fn polyhedra_get_their_kernels() {
         .expect("kernel")
         .starts_with("polyhedron–plane: exact"));
     assert!(v["probe"]["steps"].as_u64().unwrap_or(0) > 0, "{v}");
-    // In a drum of radius 9 mm a cube of bounding radius √3 mm meets the wall through its
-    // tangent plane with an error up to R_b²/(2R) = 3/18 mm, 16.7 % of its 1 mm inradius.
+    // In a drum of radius 15 mm (holding the whole lattice) a cube of bounding radius √3 mm
+    // meets the wall through its tangent plane with an error up to R_b²/(2R) = 3/30 mm, 10 %
+    // of its 1 mm inradius.
     let src = src.replace(
         "particles beads",
-        "wall drum = cylinder { center = (10, 10, 10) mm, axis = (0, 0, 1), radius = 9 mm, inside = true, material = glass }\nparticles beads",
+        "wall drum = cylinder { center = (10, 10, 10) mm, axis = (0, 0, 1), radius = 15 mm, inside = true, material = glass }\nparticles beads",
     );
     let (_, v, _) = plan_json(&src, "poly-drum", &[]);
     let w = v["warnings"]
@@ -295,7 +296,7 @@ fn polyhedra_get_their_kernels() {
         .cloned()
         .unwrap_or_else(|| panic!("no W0309 in {v}"));
     let m = w["message"].as_str().expect("message");
-    assert!(m.contains("1.667e-4 m (16.7 % of the inradius)"), "{m}");
+    assert!(m.contains("1.000e-4 m (10.0 % of the inradius)"), "{m}");
     // A rounded hull of 120 points (a golden-spiral sphere): above 64 vertices, W0310 on
     // the shape's name.
     let n = 120;
@@ -369,7 +370,7 @@ fn exact_shapes_get_their_kernels_and_range_warnings() {
         .replace("spacing = 2.2 mm, count = 200", "spacing = 6.5 mm, count = 8")
         .replace(
             "particles beads",
-            "wall drum = cylinder { center = (10, 10, 10) mm, axis = (0, 0, 1), radius = 9 mm, inside = true, material = glass }\nparticles beads",
+            "wall drum = cylinder { center = (10, 10, 10) mm, axis = (0, 0, 1), radius = 15 mm, inside = true, material = glass }\nparticles beads",
         );
     let (_, v, _) = plan_json(&src, "sq", &[]);
     let find = |code: &str| -> serde_json::Value {
@@ -391,7 +392,7 @@ fn exact_shapes_get_their_kernels_and_range_warnings() {
     let m = w["message"].as_str().expect("message");
     assert!(m.contains("aspect ratio 6.00, blockiness 10.000"), "{m}");
     // The superquadric meets the drum exactly (`contact_sq::cylinder_overlap`): no W0309,
-    // though its tangent plane would err by L²/(2R) = (3 mm)² / 18 mm, all of its 0.5 mm
+    // though its tangent plane would err by L²/(2R) = (3 mm)² / 30 mm, 60 % of its 0.5 mm
     // semi-axis.
     assert!(
         !v["warnings"]

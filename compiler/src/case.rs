@@ -404,17 +404,23 @@ impl Ctx {
         }
     }
 
-    /// E0311 for a lattice that puts a particle on the wrong side of a plane or cylinder wall
-    /// (behind a plane's normal, outside a drum, inside a pillar), found with the engine's own
-    /// lattice and test (`placement::lattice`, `WallState::behind`), so that `check` refuses
-    /// what `run` would. Walls removed at t = 0 do not count.
-    fn lattice_behind_walls(
+    /// E0311 for a lattice or a particle file that puts a particle on the wrong side of a
+    /// plane or cylinder wall (behind a plane's normal, outside a drum, inside a pillar),
+    /// found with the engine's own lattice, file reader and test (`placement::lattice`,
+    /// `placement::read_particle_file`, `WallState::behind`), so that `check` refuses what
+    /// `run` would. Walls removed at t = 0 do not count.
+    fn placed_behind_walls(
         &mut self,
         g: &Named<&Decl>,
-        (region, spacing, margin, count): (&Aabb, f64, f64, u64),
+        placement: &Placement,
         decls: &[Named<&Decl>],
         walls: &[Wall],
     ) {
+        let what = match placement {
+            Placement::Lattice { .. } => "the lattice",
+            Placement::File { .. } => "the particle file",
+            _ => return,
+        };
         let states: Vec<(usize, dem_runtime::walls::WallState)> = walls
             .iter()
             .enumerate()
@@ -426,15 +432,26 @@ impl Ctx {
                     .map(|s| (i, s))
             })
             .collect();
-        // The engine's lattice is a list of centres: above a million, left to `run` rather
-        // than have `check` hold it (24 bytes a centre).
-        if states.is_empty() || count > 1_000_000 {
+        if states.is_empty() {
             return;
         }
-        let Ok(centres) =
-            dem_runtime::placement::lattice(&g.name.name, region, spacing, margin, count)
-        else {
-            return;
+        let centres: Vec<dem_runtime::math::Vec3> = match placement {
+            // The engine's lattice is a list of centres: above a million, left to `run`
+            // rather than have `check` hold it (24 bytes a centre).
+            Placement::Lattice {
+                region,
+                spacing,
+                margin,
+                count,
+            } if *count <= 1_000_000 => {
+                dem_runtime::placement::lattice(&g.name.name, region, *spacing, *margin, *count)
+                    .unwrap_or_default()
+            }
+            // Read (and its errors told) by `placement` already.
+            Placement::File { path } => dem_runtime::placement::read_particle_file(Path::new(path))
+                .map(|v| v.into_iter().map(|p| p.pos).collect())
+                .unwrap_or_default(),
+            _ => return,
         };
         for x in &centres {
             if let Some((i, _)) = states.iter().find(|(_, s)| s.behind(*x)) {
@@ -442,7 +459,7 @@ impl Ctx {
                 let mut d = Diagnostic::error(
                     "E0311",
                     format!(
-                        "the lattice of group `{}` puts a particle on the wrong side of wall `{name}`, at ({}, {}, {}) m",
+                        "{what} of group `{}` puts a particle on the wrong side of wall `{name}`, at ({}, {}, {}) m",
                         g.name.name,
                         fmt_num(x.x),
                         fmt_num(x.y),
@@ -1197,19 +1214,8 @@ impl Ctx {
             self.no_hertz_for_turns(&f, "angular_velocity", &penv);
             let angular_velocity = self.vector_init(&f, "angular_velocity", FREQ, &penv);
             let orientation = self.orientation(&f, &penv);
-            if let Some(Placement::Lattice {
-                region,
-                spacing,
-                margin,
-                count,
-            }) = &placement
-            {
-                self.lattice_behind_walls(
-                    gdecl,
-                    (region, *spacing, *margin, *count),
-                    &walls,
-                    &out_walls,
-                );
+            if let Some(p) = &placement {
+                self.placed_behind_walls(gdecl, p, &walls, &out_walls);
             }
             if let (Some(shape), Some(material), Some(placement)) = (shape, material, placement) {
                 out_groups.push(Group {

@@ -918,6 +918,28 @@ fn e0311_a_lattice_behind_a_wall() {
         "wall drum = cylinder { center = (30, 30, 150) mm, axis = z, radius = 20 mm, material = glass }",
     );
     expect(&src, "E0311", "on the wrong side of wall `drum`", "beads");
+    // A particle file's centre behind the plane, the same way.
+    let dir = temp_dir("e0311");
+    std::fs::write(dir.join("start.txt"), "0.03 0.03 0.05 0 0 0\n").unwrap();
+    let src = base_with(
+        "lattice { spacing = 2.2 mm, margin = 1.1 mm, count = count }",
+        "file { path = \"start.txt\" }",
+    );
+    let src = format!(
+        "{src}wall lid = plane {{ point = (0, 0, 100) mm, normal = (0, 0, 1), material = glass }}\n"
+    );
+    let opts = Options {
+        base_dir: Some(dir),
+        ..Default::default()
+    };
+    let c = check_with(&src, &opts);
+    expect_in(
+        &src,
+        &c,
+        "E0311",
+        "the particle file of group `beads` puts a particle on the wrong side of wall `lid`, at (0.03, 0.03, 0.05) m",
+        "beads",
+    );
 }
 
 #[test]

@@ -499,6 +499,44 @@ fn unwritable_output_folder_is_an_error() {
     assert!(matches!(e, RuntimeError::Io { .. }), "{e}");
 }
 
+/// The engine refuses on its own (without the compiler's E0311) a lattice that starts
+/// particles behind a plane wall, naming the wall.
+#[test]
+fn a_lattice_behind_a_plane_wall_is_refused() {
+    let r = 1e-3;
+    let mut sc = scene(vec![material("m", 2500.0, 5e6, 0.3)], r, &[[0, 0]], 0.01);
+    sc.groups.push(lattice_group(
+        0,
+        0,
+        Aabb {
+            min: [-0.005; 3],
+            max: [0.005; 3],
+        },
+        0.004,
+        0.0,
+        2,
+    ));
+    sc.walls.push(Wall {
+        name: "mid".into(),
+        kind: WallKind::Plane {
+            point: [0.0, 0.0, 0.009],
+            normal: [0.0, 0.0, 1.0],
+        },
+        material: 0,
+        motion: None,
+        moving_from_start: false,
+        remove_at: None,
+    });
+    let e = Simulation::new(&sc, vec![hertz_mindlin(0.9, 0.0)], 1e-5, Path::new("."))
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+    assert!(
+        e.contains("a particle starts on the wrong side of wall `mid`"),
+        "{e}"
+    );
+}
+
 /// A periodic slab too thin for the minimum image (spheres of radius 1 mm across 4.5 mm of
 /// y: it must exceed 2 × (2 mm + 0.5 mm) = 5 mm) is refused before the first step, naming
 /// the axis by its letter and the length needed.
