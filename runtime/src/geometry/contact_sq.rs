@@ -435,13 +435,10 @@ pub fn cylinder_overlap(
     } else {
         std::f64::consts::PI
     };
-    let max_radius = {
-        let (hi, lo) = (sq.semi_axes.max_elem(), sq.semi_axes.min_elem());
-        hi * hi / lo
-    };
-    let concave = !inside || (sq.is_ellipsoid() && max_radius < rho - bound);
+    // Outside, F is concave near its maximum; inside, a superquadric (the ellipsoids took
+    // their closed form above) may have one at each corner: scanned first.
     let (mut lo, mut hi, mut theta) = (-alpha, alpha, 0.0);
-    if !concave {
+    if inside {
         const N: usize = 16;
         let h = 2.0 * alpha / N as f64;
         let mut best = (f64::NEG_INFINITY, 0.0);
@@ -455,31 +452,14 @@ pub fn cylinder_overlap(
         theta = best.1;
         (lo, hi) = ((theta - h).max(-alpha), (theta + h).min(alpha));
     }
-    let (mut f, mut t, mut u, mut s) = at(theta);
-    // The step before last: a Newton step must at least halve it (else the search bisects),
-    // so that a wrong curvature cannot make it cycle (as in Numerical Recipes' `rtsafe`).
-    let mut before = hi - lo;
-    for _ in 0..MAX_CYLINDER_STEPS {
-        let df = t.dot(s - center);
-        // The bracket closes on the maximum from the side of the slope.
-        if df > 0.0 {
-            lo = theta;
-        } else {
-            hi = theta;
-        }
+    // F, F′ = t·(s − c), F″ = −F ± tᵀRt at θ.
+    let eval = |theta: f64| {
+        let (f, t, u, s) = at(theta);
         let (rt, _, _) = body.tangent_radius(u * sign, s, t, a, k_min);
-        let d2f = -f + sign * rt;
-        let newton = theta - df / d2f;
-        let take = d2f < 0.0 && newton > lo && newton < hi && (newton - theta).abs() < 0.5 * before;
-        let next = if take { newton } else { 0.5 * (lo + hi) };
-        let step = next - theta;
-        before = step.abs();
-        theta = next;
-        (f, t, u, s) = at(theta);
-        if step.is_nan() || step.abs() <= if take { NEWTON_DONE } else { 1e-13 } {
-            break;
-        }
-    }
+        (f, t.dot(s - center), -f + sign * rt)
+    };
+    let (theta, f) = bracketed_max(theta, (lo, hi), eval);
+    let (_, _, u, s) = at(theta);
     let distance = if inside { radius - f } else { f - radius };
     let n = u * -sign;
     (distance < 0.0 || distance.is_nan()).then(|| plane_geometry(body, n, s, distance))
@@ -532,10 +512,30 @@ fn ellipsoid_cylinder(
     } else {
         std::f64::consts::PI
     };
-    let (mut lo, mut hi, mut theta) = (-alpha, alpha, 0.0);
+    let (theta, f) = bracketed_max(0.0, (-alpha, alpha), eval);
+    let distance = if inside { radius - f } else { f - radius };
+    if !(distance < 0.0 || distance.is_nan()) {
+        return None;
+    }
+    let (sn, cs) = theta.sin_cos();
+    let u = e1 * cs + e2 * sn;
+    let deep = body.support(u * sign);
+    Some(plane_geometry(body, u * -sign, deep, distance))
+}
+
+/// The maximum of F(θ) over [lo, hi] from `theta`, `eval` giving (F, F′, F″) at θ: Newton's
+/// method kept in a bracket on the sign of F′, which it bisects where a Newton step would
+/// leave it or would not halve the step before, so that a wrong F″ cannot make it cycle (as
+/// in Numerical Recipes' `rtsafe`). Returns θ and F there.
+fn bracketed_max(
+    mut theta: f64,
+    (mut lo, mut hi): (f64, f64),
+    mut eval: impl FnMut(f64) -> (f64, f64, f64),
+) -> (f64, f64) {
     let mut before = hi - lo;
     let (mut f, mut df, mut d2f) = eval(theta);
     for _ in 0..MAX_CYLINDER_STEPS {
+        // The bracket closes on the maximum from the side of the slope.
         if df > 0.0 {
             lo = theta;
         } else {
@@ -552,14 +552,7 @@ fn ellipsoid_cylinder(
             break;
         }
     }
-    let distance = if inside { radius - f } else { f - radius };
-    if !(distance < 0.0 || distance.is_nan()) {
-        return None;
-    }
-    let (sn, cs) = theta.sin_cos();
-    let u = e1 * cs + e2 * sn;
-    let deep = body.support(u * sign);
-    Some(plane_geometry(body, u * -sign, deep, distance))
+    (theta, f)
 }
 
 /// Steps of [`cylinder_overlap`]'s search at most (Newton's, or bisections of its bracket;
