@@ -280,23 +280,31 @@ fn polyhedra_get_their_kernels() {
         .expect("kernel")
         .starts_with("polyhedron–plane: exact"));
     assert!(v["probe"]["steps"].as_u64().unwrap_or(0) > 0, "{v}");
-    // In a drum of radius 15 mm (holding the whole lattice) a cube of bounding radius √3 mm
-    // meets the wall through its tangent plane with an error up to R_b²/(2R) = 3/30 mm, 10 %
-    // of its 1 mm inradius.
+    // In a drum a cube meets the wall exactly (`polytope::poly_cylinder`): the plan names
+    // the kernel, and no W0309 (retired) is given.
     let src = src.replace(
         "particles beads",
         "wall drum = cylinder { center = (10, 10, 10) mm, axis = (0, 0, 1), radius = 15 mm, inside = true, material = glass }\nparticles beads",
     );
     let (_, v, _) = plan_json(&src, "poly-drum", &[]);
-    let w = v["warnings"]
-        .as_array()
-        .expect("array")
-        .iter()
-        .find(|w| w["code"] == "W0309")
-        .cloned()
-        .unwrap_or_else(|| panic!("no W0309 in {v}"));
-    let m = w["message"].as_str().expect("message");
-    assert!(m.contains("1.000e-4 m (10.0 % of the inradius)"), "{m}");
+    assert!(
+        !v["warnings"]
+            .as_array()
+            .expect("array")
+            .iter()
+            .any(|w| w["code"] == "W0309"),
+        "{v}"
+    );
+    assert!(
+        v["shape_pairs"]
+            .as_array()
+            .expect("array")
+            .iter()
+            .any(|p| p["kernel"]
+                .as_str()
+                .is_some_and(|k| k.starts_with("polyhedron–cylinder: exact"))),
+        "{v}"
+    );
     // A rounded hull of 120 points (a golden-spiral sphere): above 64 vertices, W0310 on
     // the shape's name.
     let n = 120;
@@ -338,7 +346,7 @@ fn polyhedra_get_their_kernels() {
 
 /// An ellipsoid case: the plan names the exact-surface kernels; a superquadric beyond the
 /// tested range (aspect 6, blockiness 10) draws W0308 on the shape's name, and no W0309 in
-/// a tight drum (it meets cylinders exactly; polyhedra still draw it, above).
+/// a tight drum (it meets cylinders exactly, as polyhedra do).
 #[test]
 fn exact_shapes_get_their_kernels_and_range_warnings() {
     let src = case("2 us")

@@ -36,10 +36,6 @@ pub const EXACT_ASPECT_LIMIT: f64 = 5.0;
 /// Largest blockiness for which the superquadric contact is tested; W0308 beyond.
 pub const EXACT_BLOCKINESS_LIMIT: f64 = 8.0;
 
-/// W0309 when a polyhedron's tangent-plane cylinder contact may err by more than this
-/// fraction of its inradius (the error is L²/(2R)).
-pub const CYLINDER_FLAT_WARN: f64 = 0.01;
-
 /// W0310 above this many polyhedron vertices: the cost of its contacts grows with the vertex
 /// and face counts (`examples/poly_sat.rs -- round`, docs/performance.md).
 pub const POLY_VERTS_WARN: usize = 64;
@@ -433,8 +429,10 @@ pub fn wall_kernel(shape: &str, wall: &str) -> String {
         ("polyhedron", "plane" | "box") => "polyhedron–plane: exact, the vertices below the \
              plane, contact point their depth-weighted mean"
             .into(),
-        ("polyhedron", "cylinder") => "polyhedron–cylinder: through the tangent plane at the \
-             particle's radial direction (error about L²/(2R))"
+        ("polyhedron", "cylinder") => "polyhedron–cylinder: exact, inside a drum the deepest \
+             vertex's radial excess, outside a pillar the distance of the projected hull from \
+             the axis; under a law on the overlap volume, the tangent plane at the particle's \
+             radial direction"
             .into(),
         ("ellipsoid" | "superquadric" | "polyhedron", "mesh") => format!(
             "{shape}–triangle mesh: exact at faces, edges and vertices (the gap maximised over \
@@ -756,9 +754,8 @@ pub fn static_warnings(file: &File, scene: &Scene, plan: &StaticPlan) -> Vec<Dia
             .any(|g| scene.shapes.get(g.shape).is_some_and(|s| s.name == name))
     };
     for sh in &scene.shapes {
-        // (smallest, largest size; the superquadric's aspect and blockiness), what the
-        // range and cylinder checks need; for a polyhedron its inradius and bounding radius.
-        let sizes = match &sh.kind {
+        // The superquadric's aspect ratio and blockiness, what the range check needs.
+        let range = match &sh.kind {
             ShapeKind::Ellipsoid { semi_axes } => Some((*semi_axes, [2.0, 2.0])),
             ShapeKind::Superquadric {
                 semi_axes,
@@ -769,15 +766,7 @@ pub fn static_warnings(file: &File, scene: &Scene, plan: &StaticPlan) -> Vec<Dia
         .map(|(ax, n)| {
             let lo = ax.iter().copied().fold(f64::INFINITY, f64::min);
             let hi = ax.iter().copied().fold(0.0, f64::max);
-            (lo, hi, Some((hi / lo, n[0].max(n[1]))))
-        })
-        .or_else(|| match &sh.kind {
-            ShapeKind::Polyhedron { vertices } => {
-                dem_runtime::shapes::ShapeInfo::polyhedron(&sh.name, vertices)
-                    .ok()
-                    .and_then(|info| info.poly.map(|p| (p.inradius, p.bounding_radius, None)))
-            }
-            _ => None,
+            (hi / lo, n[0].max(n[1]))
         });
         if let (ShapeKind::Polyhedron { vertices }, true) = (&sh.kind, used(&sh.name)) {
             let poly = dem_runtime::shapes::ShapeInfo::polyhedron(&sh.name, vertices)
@@ -801,15 +790,10 @@ pub fn static_warnings(file: &File, scene: &Scene, plan: &StaticPlan) -> Vec<Dia
                 );
             }
         }
-        if let (Some((lo, hi, range)), true) = (sizes, used(&sh.name)) {
+        if let (Some(range), true) = (range, used(&sh.name)) {
             let span = decl_span(file, "shape", &sh.name).unwrap_or(dts);
-            let size_name = if range.is_some() {
-                "the smallest semi-axis"
-            } else {
-                "the inradius"
-            };
             if let Some((aspect, block)) =
-                range.filter(|&(a, b)| a > EXACT_ASPECT_LIMIT || b > EXACT_BLOCKINESS_LIMIT)
+                Some(range).filter(|&(a, b)| a > EXACT_ASPECT_LIMIT || b > EXACT_BLOCKINESS_LIMIT)
             {
                 out.push(
                     Diagnostic::warning(
@@ -823,32 +807,6 @@ pub fn static_warnings(file: &File, scene: &Scene, plan: &StaticPlan) -> Vec<Dia
                     )
                     .with_help("near-flat faces and thin needles make the normal ill-conditioned; check overlaps and energy, or use clump_of(shape, spheres = N)"),
                 );
-            }
-            // Ellipsoids and superquadrics meet a cylinder exactly; a polyhedron (no range)
-            // through the tangent plane at its centre's radial direction.
-            for w in scene.walls.iter().filter(|_| range.is_none()) {
-                if let dem_runtime::scene::WallKind::Cylinder { radius, .. } = w.kind {
-                    let err = hi * hi / (2.0 * radius);
-                    if err > CYLINDER_FLAT_WARN * lo {
-                        let wspan = decl_span(file, "wall", &w.name).unwrap_or(dts);
-                        out.push(
-                            Diagnostic::warning(
-                                "W0309",
-                                format!(
-                                    "shape {} meets cylinder {} through its tangent plane: the contact depth may be off by up to {:.3e} m ({:.1} % of {size_name})",
-                                    sh.name,
-                                    w.name,
-                                    err,
-                                    100.0 * err / lo
-                                ),
-                                wspan,
-                                "cylinder too tight for the tangent-plane contact",
-                            )
-                            .with_label(span, "this shape")
-                            .with_help("the error is L²/(2R); a larger cylinder or smaller particles keep it below the overlaps"),
-                        );
-                    }
-                }
             }
         }
         if let ShapeKind::Clump { spheres } = &sh.kind {

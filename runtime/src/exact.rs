@@ -29,10 +29,11 @@
 //! **Walls.** A plane is exact in closed form (the body's support point against the normal).
 //! An ellipsoid or superquadric meets a cylinder exactly: its radial reach (inside a drum)
 //! or its nearest radial extent (outside a pillar) maximised over the directions across the
-//! axis, a one-angle search ([`contact_sq::cylinder_overlap`]). A polyhedron meets a cylinder
-//! through the tangent plane at its centre's radial direction, wrong by about L²/(2R) for a
-//! body of size L in a drum of radius R (`dem plan` warns W0309 where that exceeds 1 % of
-//! the inradius). A mesh meets every exact body exactly at its faces,
+//! axis, a one-angle search ([`contact_sq::cylinder_overlap`]). A polyhedron too, in closed
+//! form ([`polytope::poly_cylinder`]: the deepest vertex inside, the distance of its projected
+//! hull from the axis outside); only under a law on the overlap volume does it meet the
+//! tangent plane at its centre's radial direction (wrong by about L²/(2R) for a body of size
+//! L in a drum of radius R). A mesh meets every exact body exactly at its faces,
 //! edges and vertices ([`crate::geometry::mesh_convex`], one contact per touching surface,
 //! keyed by patch as for spheres); a polyhedron under a law on the overlap volume through the
 //! tangent plane at the closest point of each patch its bounding sphere touches.
@@ -822,7 +823,8 @@ impl XContact {
 }
 
 /// The plane a wall presents to an exact body centred at `x` (a cylinder's: its tangent
-/// plane at the radial direction of `x`, what a polyhedron meets): a point on it and the unit
+/// plane at the radial direction of `x`, what a polyhedron under a volume law meets): a point
+/// on it and the unit
 /// normal into the particle side; `None` where the body is beyond a finite cylinder's end
 /// (no contact is computed there) or on its axis.
 fn wall_plane(geom: &WallGeom, x: Vec3) -> Option<(Vec3, Vec3)> {
@@ -873,11 +875,28 @@ pub fn wall(
     } = wall.geom
     {
         let body = ex.body(sph, s, x);
+        let h = (x - center).dot(axis);
+        if half_length.is_some_and(|hl| h.abs() > hl) {
+            return None;
+        }
+        // A polyhedron under a law on the overlap volume keeps the tangent plane (the volume
+        // kernel is the plane's).
+        if let (Surface::Poly(p), false) = (body.surf, props.volume) {
+            let c =
+                polytope::poly_cylinder(p, x, body.orientation, (center, axis, radius), inside)?;
+            return Some(wall_record(
+                (w, 0),
+                wall,
+                (s, x),
+                (c.depth, c.point, -c.normal, body.cap),
+                (0.0, 0.0),
+                body.size,
+                sph,
+                b,
+                props,
+            ));
+        }
         if let Surface::Smooth(sq) = body.surf {
-            let h = (x - center).dot(axis);
-            if half_length.is_some_and(|hl| h.abs() > hl) {
-                return None;
-            }
             let c = contact_sq::cylinder_overlap(
                 &body.placed(&sq),
                 body.cap,

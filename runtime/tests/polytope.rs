@@ -7,7 +7,7 @@ mod common;
 use common::{cube_polytope, hull_polytope, icosahedron_polytope};
 use dem_runtime::geometry::polyhedron::ConvexPolyhedron;
 use dem_runtime::geometry::polytope::{
-    poly_plane, poly_poly, poly_sphere, EdgePairs, PolyContact, Polytope,
+    poly_cylinder, poly_plane, poly_poly, poly_sphere, EdgePairs, PolyContact, Polytope,
 };
 use dem_runtime::math::{Quat, Vec3};
 use dem_runtime::rng::Rng;
@@ -366,4 +366,144 @@ fn random_clouds_make_valid_polytopes_or_errors() {
         }
     }
     assert!(built > 200, "{built}");
+}
+
+/// A cube (half-size h = 1) against a cylinder of radius R = 10 about the z axis, in closed
+/// form (exact up to round-off, 1e-12):
+/// - inside a drum, a face toward the wall at centre distance ρ: its outer corners reach
+///   √((ρ + h)² + h²), so the depth is that less R (the tangent plane at the centre's radial
+///   direction said ρ + h − R, short by about h²/(2R));
+/// - turned 45° about z: the corner at ρ + h√2 on the radial line;
+/// - outside a pillar, a face toward it at ρ: the face's middle is nearest, depth R − (ρ − h);
+///   turned 45°, a corner at ρ − h√2;
+/// - apart on both sides: no contact. The normals lie across the axis, and the contact point
+///   between the deepest vertices and the surface.
+#[test]
+fn a_cube_meets_a_cylinder_exactly() {
+    let cube = cube_polytope(1.0);
+    let (c, ax, r) = (Vec3::ZERO, Vec3::new(0.0, 0.0, 1.0), 10.0);
+    let q45 = Quat::from_axis_angle(ax, FRAC_PI_4);
+    let at = |rho: f64| Vec3::new(rho, 0.0, 0.3);
+    // Inside.
+    let k = poly_cylinder(&cube, at(9.5), Quat::IDENTITY, (c, ax, r), true).expect("touches");
+    let want = ((9.5f64 + 1.0).powi(2) + 1.0).sqrt() - 10.0;
+    assert!((k.depth - want).abs() < 1e-12, "{} vs {want}", k.depth);
+    assert!(k.normal.z.abs() < 1e-15 && (k.normal.norm() - 1.0).abs() < 1e-12);
+    assert!(k.normal.x > 0.99, "{:?}", k.normal);
+    let k = poly_cylinder(&cube, at(8.9), q45, (c, ax, r), true).expect("touches");
+    assert!(
+        (k.depth - (8.9 + SQRT_2 - 10.0)).abs() < 1e-12,
+        "{}",
+        k.depth
+    );
+    assert!(
+        close(k.normal, Vec3::new(1.0, 0.0, 0.0), 1e-12),
+        "{:?}",
+        k.normal
+    );
+    assert!(
+        (k.point.x - (10.0 + 0.5 * k.depth)).abs() < 1e-9,
+        "{:?}",
+        k.point
+    );
+    assert!(poly_cylinder(&cube, at(8.0), Quat::IDENTITY, (c, ax, r), true).is_none());
+    // Outside.
+    let k = poly_cylinder(&cube, at(10.6), Quat::IDENTITY, (c, ax, r), false).expect("touches");
+    assert!((k.depth - (10.0 - 9.6)).abs() < 1e-12, "{}", k.depth);
+    assert!(
+        close(k.normal, Vec3::new(-1.0, 0.0, 0.0), 1e-12),
+        "{:?}",
+        k.normal
+    );
+    let k = poly_cylinder(&cube, at(11.2), q45, (c, ax, r), false).expect("touches");
+    assert!(
+        (k.depth - (10.0 - (11.2 - SQRT_2))).abs() < 1e-12,
+        "{}",
+        k.depth
+    );
+    assert!(poly_cylinder(&cube, at(11.5), Quat::IDENTITY, (c, ax, r), false).is_none());
+}
+
+/// Random orientations of an icosahedron near a drum's wall and a pillar's (radius 10,
+/// axis tilted): the depth equals a brute-force value, inside the largest radial distance
+/// of the 12 vertices less R, outside R less the distance of the projected hull from the axis,
+/// the maximum over the directions u across the axis of the vertices' least u-coordinate (a
+/// scan of 2 000 directions, then a ternary search where it is concave): 1e-12 of R both.
+#[test]
+fn an_icosahedron_meets_a_cylinder_as_brute_force_says() {
+    let ico = icosahedron_polytope(1.0);
+    let ax = Vec3::new(0.2, 0.1, 1.0) / Vec3::new(0.2, 0.1, 1.0).norm();
+    let c = Vec3::new(0.3, -0.1, 0.0);
+    let mut rng = Rng::new(5);
+    let across = |w: Vec3| {
+        let r = w - c;
+        r - ax * r.dot(ax)
+    };
+    let (e1, e2) = {
+        let t = Vec3::new(1.0, 0.0, 0.0);
+        let p = t - ax * t.dot(ax);
+        let e1 = p / p.norm();
+        (e1, ax.cross(e1))
+    };
+    let mut touching = 0;
+    for inside in [true, false] {
+        for _ in 0..200 {
+            let q = Quat::from_axis_angle(
+                Vec3::new(
+                    rng.uniform(-1.0, 1.0),
+                    rng.uniform(-1.0, 1.0),
+                    rng.uniform(-1.0, 1.0),
+                ),
+                rng.uniform(0.0, 6.0),
+            );
+            let phi = rng.uniform(0.0, std::f64::consts::TAU);
+            let gap = rng.uniform(0.3, 1.2);
+            let rho = if inside { 10.0 - gap } else { 10.0 + gap };
+            let x = c + (e1 * phi.cos() + e2 * phi.sin()) * rho + ax * rng.uniform(-1.0, 1.0);
+            let world: Vec<Vec3> = ico.vertices.iter().map(|v| x + q.rotate(*v)).collect();
+            let want = if inside {
+                world.iter().map(|w| across(*w).norm()).fold(0.0, f64::max) - 10.0
+            } else {
+                let f = |th: f64| {
+                    let u = e1 * th.cos() + e2 * th.sin();
+                    world
+                        .iter()
+                        .map(|w| u.dot(across(*w)))
+                        .fold(f64::INFINITY, f64::min)
+                };
+                let h = std::f64::consts::TAU / 2_000.0;
+                let mut best = (f64::NEG_INFINITY, 0.0);
+                for k in 0..2_000 {
+                    let th = k as f64 * h;
+                    if f(th) > best.0 {
+                        best = (f(th), th);
+                    }
+                }
+                // Concave near its maximum (a minimum of cosines): a ternary search there.
+                let (mut lo, mut hi) = (best.1 - 2.0 * h, best.1 + 2.0 * h);
+                for _ in 0..200 {
+                    let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
+                    if f(m1) < f(m2) {
+                        lo = m1;
+                    } else {
+                        hi = m2;
+                    }
+                }
+                10.0 - f(0.5 * (lo + hi))
+            };
+            match poly_cylinder(&ico, x, q, (c, ax, 10.0), inside) {
+                Some(k) => {
+                    touching += 1;
+                    assert!(
+                        (k.depth - want).abs() < 1e-11,
+                        "{} vs {want} (inside {inside})",
+                        k.depth
+                    );
+                    assert!(k.normal.dot(ax).abs() < 1e-12);
+                }
+                None => assert!(want < 1e-11, "missed {want} (inside {inside})"),
+            }
+        }
+    }
+    assert!(touching > 100, "{touching}");
 }

@@ -941,6 +941,182 @@ pub fn poly_sphere(a: &Polytope, ca: Vec3, qa: Quat, x: Vec3, radius: f64) -> Op
     })
 }
 
+/// The contact of polyhedron `a` (centre `ca`, orientation `qa`) with the surface of the
+/// infinite cylinder of unit `axis` through `center` and radius `radius`, the body inside it
+/// (a drum, `inside`) or outside it (a pillar), if they overlap. Exact on both sides:
+/// - inside, the distance from the axis is convex, so its maximum over the body is at a
+///   vertex: the depth is the deepest vertex's radial excess over R, the normal its radial
+///   direction;
+/// - outside, an infinite cylinder separates from a convex body only across its axis, so
+///   the gap is the distance of the body's projection across the axis (the 2-D hull of its
+///   vertices) from the axis, less R: the nearest point of the hull gives the normal (if the
+///   axis passes through the hull, the nearest edge, the depth then R plus its distance).
+///
+/// The contact point is, as for a plane, the weighted mean of the vertices past the surface
+/// by their depth along the normal, half way into the overlap. The normal returned points
+/// from the body towards the wall.
+pub fn poly_cylinder(
+    a: &Polytope,
+    ca: Vec3,
+    qa: Quat,
+    (center, axis, radius): (Vec3, Vec3, f64),
+    inside: bool,
+) -> Option<PolyContact> {
+    let ax = axis / axis.norm();
+    let across = |w: Vec3| {
+        let r = w - center;
+        r - ax * r.dot(ax)
+    };
+    let world: Vec<Vec3> = a.vertices.iter().map(|v| ca + qa.rotate(*v)).collect();
+    // The normal into the particle's side and the depth.
+    let (n, depth) = if inside {
+        let mut best = (f64::NEG_INFINITY, Vec3::ZERO);
+        for w in &world {
+            let r = across(*w);
+            let rho = r.norm();
+            if rho - radius > best.0 && rho > 0.0 {
+                best = (rho - radius, r / rho);
+            }
+        }
+        (-best.1, best.0)
+    } else {
+        // The projection in the plane across the axis, in the basis (e1, e2).
+        let c0 = across(ca);
+        let e1 = if c0.norm() > 0.0 {
+            c0 / c0.norm()
+        } else {
+            let t = if ax.x.abs() < 0.9 {
+                Vec3::new(1.0, 0.0, 0.0)
+            } else {
+                Vec3::new(0.0, 1.0, 0.0)
+            };
+            let p = t - ax * t.dot(ax);
+            p / p.norm()
+        };
+        let e2 = ax.cross(e1);
+        let pts: Vec<[f64; 2]> = world
+            .iter()
+            .map(|w| {
+                let r = across(*w);
+                [r.dot(e1), r.dot(e2)]
+            })
+            .collect();
+        let hull = hull_2d(&pts);
+        let (d, u) = origin_to_hull(&hull)?;
+        (e1 * u[0] + e2 * u[1], radius - d)
+    };
+    if depth.is_nan() || depth <= 0.0 {
+        return None;
+    }
+    // Each vertex's depth past the surface along n, measured from the deepest point's plane.
+    let reach = |w: Vec3| -n.dot(across(w));
+    let deepest = world
+        .iter()
+        .map(|w| reach(*w))
+        .fold(f64::NEG_INFINITY, f64::max);
+    let (mut sw, mut sp) = (0.0, Vec3::ZERO);
+    for w in &world {
+        let dv = depth - (deepest - reach(*w));
+        if dv > 0.0 {
+            sw += dv;
+            sp += (*w + n * (0.5 * dv)) * dv;
+        }
+    }
+    (sw > 0.0).then(|| PolyContact {
+        depth,
+        normal: -n,
+        point: sp / sw,
+    })
+}
+
+/// The convex hull of 2-D points, counter-clockwise (Andrew's monotone chain), without
+/// collinear points.
+fn hull_2d(pts: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let mut p: Vec<[f64; 2]> = pts.to_vec();
+    p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    p.dedup();
+    if p.len() < 3 {
+        return p;
+    }
+    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    };
+    let mut h: Vec<[f64; 2]> = Vec::with_capacity(2 * p.len());
+    for pass in 0..2 {
+        let start = h.len();
+        let iter: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 {
+            Box::new(p.iter())
+        } else {
+            Box::new(p.iter().rev())
+        };
+        for &q in iter {
+            while h.len() >= start + 2 && cross(h[h.len() - 2], h[h.len() - 1], q) <= 0.0 {
+                h.pop();
+            }
+            h.push(q);
+        }
+        h.pop();
+    }
+    h
+}
+
+/// The distance of the origin from a convex polygon (counter-clockwise, as [`hull_2d`]
+/// gives it) and the unit direction from the origin towards the polygon along which it is
+/// separated (the nearest point's); where the origin is inside, minus its distance from the
+/// nearest edge and that edge's inward normal. `None` for an empty polygon.
+fn origin_to_hull(h: &[[f64; 2]]) -> Option<(f64, [f64; 2])> {
+    let n = h.len();
+    let unit = |v: [f64; 2]| {
+        let l = (v[0] * v[0] + v[1] * v[1]).sqrt();
+        (l > 0.0).then(|| [v[0] / l, v[1] / l])
+    };
+    match n {
+        0 => return None,
+        1 => {
+            let l = (h[0][0] * h[0][0] + h[0][1] * h[0][1]).sqrt();
+            return unit(h[0]).map(|u| (l, u));
+        }
+        _ => {}
+    }
+    let mut inside = n >= 3;
+    let (mut best, mut dir) = (f64::INFINITY, [0.0, 0.0]);
+    let (mut edge, mut edge_dir) = (f64::INFINITY, [0.0, 0.0]);
+    for k in 0..n {
+        let (a, b) = (h[k], h[(k + 1) % n]);
+        let e = [b[0] - a[0], b[1] - a[1]];
+        let len2 = e[0] * e[0] + e[1] * e[1];
+        if len2 <= 0.0 {
+            continue;
+        }
+        // Outward normal of a counter-clockwise edge, and the origin's distance inside it.
+        let len = len2.sqrt();
+        let out = [e[1] / len, -e[0] / len];
+        let h_in = out[0] * a[0] + out[1] * a[1];
+        if h_in < 0.0 {
+            inside = false;
+        }
+        if h_in < edge {
+            (edge, edge_dir) = (h_in, [-out[0], -out[1]]);
+        }
+        // The nearest point of the segment.
+        let t = (-(a[0] * e[0] + a[1] * e[1]) / len2).clamp(0.0, 1.0);
+        let c = [a[0] + t * e[0], a[1] + t * e[1]];
+        let d = (c[0] * c[0] + c[1] * c[1]).sqrt();
+        if d < best {
+            if let Some(u) = unit(c) {
+                (best, dir) = (d, u);
+            }
+        }
+    }
+    if inside {
+        // Pushed out through the nearest edge: the gap is minus its distance, and the body
+        // moves away from the axis across that edge, along its inward normal.
+        Some((-edge, edge_dir))
+    } else {
+        best.is_finite().then_some((best, dir))
+    }
+}
+
 /// The contact of polyhedron `a` with the plane through `point` of unit normal `normal`
 /// (pointing to the side the body belongs to), if a vertex lies below it. The point is the
 /// depth-weighted average of the vertices below the plane, half way into the overlap.
