@@ -18,7 +18,7 @@ pub fn rayleigh_time(r: f64, rho: f64, young: f64, nu: f64) -> f64 {
 }
 
 /// The smallest contact radius of a shape (a sphere's radius, a clump's smallest sphere, an
-/// ellipsoid's smallest semi-axis).
+/// ellipsoid's smallest semi-axis, a polyhedron's inradius).
 pub fn smallest_radius(scene: &Scene, shape: usize) -> f64 {
     match scene.shapes.get(shape).map(|s| &s.kind) {
         Some(ShapeKind::Sphere { radius }) => *radius,
@@ -29,15 +29,13 @@ pub fn smallest_radius(scene: &Scene, shape: usize) -> f64 {
         Some(ShapeKind::Ellipsoid { semi_axes } | ShapeKind::Superquadric { semi_axes, .. }) => {
             semi_axes.iter().copied().fold(f64::INFINITY, f64::min)
         }
+        // The engine's inradius about the volume's centroid, as an ellipsoid gives its
+        // smallest semi-axis (a cube's half side, not its corners' distance).
         Some(ShapeKind::Polyhedron { vertices }) => {
-            let n = vertices.len().max(1) as f64;
-            let c = [0, 1, 2].map(|i| vertices.iter().map(|v| v[i]).sum::<f64>() / n);
-            vertices
-                .iter()
-                .map(|v| {
-                    ((v[0] - c[0]).powi(2) + (v[1] - c[1]).powi(2) + (v[2] - c[2]).powi(2)).sqrt()
-                })
-                .fold(f64::INFINITY, f64::min)
+            dem_runtime::shapes::ShapeInfo::polyhedron("", vertices)
+                .ok()
+                .and_then(|info| info.poly)
+                .map_or(f64::INFINITY, |p| p.inradius)
         }
         // A multi-sphere stand-in is at least as fine as its base's smallest feature.
         Some(ShapeKind::ClumpOf { base, spheres }) => {

@@ -2,7 +2,7 @@
 //! `dt = auto` rule.
 
 use dem_compiler::plan::{auto_dt, hertz_overlap, hertz_time, impact_speed, reduce};
-use dem_compiler::timestep::rayleigh_time;
+use dem_compiler::timestep::{rayleigh_time, smallest_radius};
 use dem_compiler::{check_source, Options};
 use dem_runtime::scene::{Scene, ShapeKind};
 
@@ -181,4 +181,30 @@ particles a {{ shape = grain10, material = glass, lattice {{ spacing = 5 mm, cou
         sim.step().expect("steps");
     }
     assert_eq!(sim.particles().len(), 4);
+}
+
+/// The radius `dt = auto` sizes a polyhedron's step by is its inradius, as an ellipsoid's is
+/// its smallest semi-axis: a cube of half side 1 mm gives 1 mm (not the corners' √3 mm), and
+/// a regular octahedron of circumradius 1 mm gives 1/√3 mm (its face planes' distance from
+/// the centre; exact up to round-off, 1e-12 relative).
+#[test]
+fn a_polyhedron_sizes_the_step_by_its_inradius() {
+    let src = format!(
+        "{BASE}shape cube = polyhedron {{ vertices = [(-1, -1, -1) mm, (1, -1, -1) mm, (-1, 1, -1) mm, (1, 1, -1) mm, (-1, -1, 1) mm, (1, -1, 1) mm, (-1, 1, 1) mm, (1, 1, 1) mm] }}
+shape octa = polyhedron {{ vertices = [(1, 0, 0) mm, (-1, 0, 0) mm, (0, 1, 0) mm, (0, -1, 0) mm, (0, 0, 1) mm, (0, 0, -1) mm] }}
+particles a {{
+    shape = cube, material = glass
+    lattice {{ spacing = 4 mm, count = 1 }}
+}}
+particles b {{
+    shape = octa, material = glass
+    lattice {{ spacing = 4 mm, count = 1, region = box {{ min = (0, 0, 100) mm, max = (10, 10, 110) mm }} }}
+}}
+"
+    );
+    let sc = scene(&src);
+    let r_cube = smallest_radius(&sc, 0);
+    let r_octa = smallest_radius(&sc, 1);
+    assert!((r_cube - 1e-3).abs() < 1e-15, "{r_cube}");
+    assert!((r_octa - 1e-3 / 3f64.sqrt()).abs() < 1e-15, "{r_octa}");
 }
