@@ -1045,3 +1045,69 @@ fn feng_volume_cubes_meet_a_constant_force() {
     assert!(rel(-p.vel[0].x, v) < 1e-3, "rebound {:?}", p.vel[0]);
     assert!(rel(p.vel[1].x, v) < 1e-3, "rebound {:?}", p.vel[1]);
 }
+
+/// A cube of half side h = 1 mm rests face down at the bottom of a drum (radius R = 20 mm,
+/// axis y) through `feng_volume`. Its cross-section across the axis is a square whose outer
+/// side, at distance x1 from the axis, reaches past the circle only near its corners; the
+/// circle's arcs inside the square are its whole width 2h less the chord 2√(R² − x1²) it runs
+/// outside, so the area vector of the cube's boundary past the wall is 2h (2h − 2√(R² − x1²))
+/// along −z, and the contact force kv times that (Feng's W = kv V). At rest it carries the
+/// weight: √(R² − x1²) = h − mg/(4 kv h), which kv = mg/(2h²) puts at h/2 (elementary
+/// geometry and statics; the slices are exact to about 1e-12, the damped oscillation decays
+/// as e^(−84) over the run: tolerance 1e-9 on the height and the area). The tangent plane
+/// the engine used before met the flat face with a force kv 4h² = 2mg as soon as it touched,
+/// so the face sat on the plane at R, 6 µm (3e-4) lower: the test tells the two apart.
+#[test]
+fn feng_volume_cube_rests_in_a_drum_on_its_corners() {
+    let (h, rho, r) = (1e-3f64, 2500.0, 20e-3f64);
+    let m = rho * 8.0 * h * h * h;
+    let g = 9.81;
+    let kv = m * g / (2.0 * h * h);
+    let chord = h - m * g / (4.0 * kv * h);
+    let x1 = (r * r - chord * chord).sqrt();
+    let z_rest = -(x1 - h);
+    let dir = tmp("feng-drum");
+    write_particles(
+        &dir,
+        "cube.txt",
+        &[([0.0, 0.0, -18.95e-3], [0.0; 3], [0.0; 3])],
+    );
+    let mut verts = vec![];
+    for k in 0..8 {
+        let s = |b: usize| if k >> b & 1 == 1 { h } else { -h };
+        verts.push(format!("({}, {}, {}) m", num(s(0)), num(s(1)), num(s(2))));
+    }
+    let src = format!(
+        "case feng_drum\n\
+         gravity = (0, 0, -9.81) m/s^2\n\
+         material rock {{ density = {} kg/m^3, young = 1 GPa, poisson = 0.25 }}\n\
+         pair rock ~ rock {{ law = feng_volume, kv = {kv} Pa, cn = 0.02 kg/s, friction = 0 }}\n\
+         shape cube = polyhedron {{ vertices = [{}] }}\n\
+         domain box {{ min = (-0.03, -0.03, -0.03) m, max = (0.03, 0.03, 0.03) m }}\n\
+         wall drum = cylinder {{ center = (0, 0, 0) m, axis = y, radius = {} m, length = 0.04 m, material = rock }}\n\
+         particles cubes {{ shape = cube, material = rock, file {{ path = \"cube.txt\" }} }}\n\
+         schedule {{\n    dt = 10 us\n    run 0.2 s\n}}\n",
+        num(rho),
+        verts.join(", "),
+        num(r),
+        kv = num(kv),
+    );
+    let mut b = build("feng_drum", &src, &dir);
+    for _ in 0..20_000 {
+        b.sim.step().expect("step");
+    }
+    let z = b.sim.particles().pos[0].z;
+    assert!(
+        rel(z, z_rest) < 1e-9,
+        "rests at z = {z}, statics say {z_rest}"
+    );
+    let c = b.sim.contacts();
+    assert_eq!(c.len(), 1, "{c:?}");
+    let area = 2.0 * h * (2.0 * h - 2.0 * chord);
+    assert!(rel(c[0].contact_area, area) < 1e-9, "{:?} vs {area}", c[0]);
+    assert!(
+        (c[0].normal - Vec3::new(0.0, 0.0, 1.0)).norm() < 1e-9,
+        "{:?}",
+        c[0]
+    );
+}

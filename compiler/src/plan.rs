@@ -431,8 +431,8 @@ pub fn wall_kernel(shape: &str, wall: &str) -> String {
             .into(),
         ("polyhedron", "cylinder") => "polyhedron–cylinder: exact, inside a drum the deepest \
              vertex's radial excess, outside a pillar the distance of the projected hull from \
-             the axis; under a law on the overlap volume, the tangent plane at the particle's \
-             radial direction"
+             the axis; under a law on the overlap volume, the part past the surface by exact \
+             slices across the axis (Gauss–Legendre and tanh-sinh quadrature along it)"
             .into(),
         ("ellipsoid" | "superquadric" | "polyhedron", "mesh") => format!(
             "{shape}–triangle mesh: exact at faces, edges and vertices (the gap maximised over \

@@ -31,9 +31,9 @@
 //! or its nearest radial extent (outside a pillar) maximised over the directions across the
 //! axis, a one-angle search ([`contact_sq::cylinder_overlap`]). A polyhedron too, in closed
 //! form ([`polytope::poly_cylinder`]: the deepest vertex inside, the distance of its projected
-//! hull from the axis outside); only under a law on the overlap volume does it meet the
-//! tangent plane at its centre's radial direction (wrong by about L²/(2R) for a body of size
-//! L in a drum of radius R). A mesh meets every exact body exactly at its faces,
+//! hull from the axis outside); under a law on the overlap volume, the part of it past the
+//! surface comes from slices across the axis ([`cylinder_volume`]), its force along that
+//! part's area vector. A mesh meets every exact body exactly at its faces,
 //! edges and vertices ([`crate::geometry::mesh_convex`], one contact per touching surface,
 //! keyed by patch as for spheres); a polyhedron under a law on the overlap volume through the
 //! tangent plane at the closest point of each patch its bounding sphere touches.
@@ -53,7 +53,7 @@ use crate::geometry::ellipsoid_lanes::{LaneQueue, Placement, Warm, WarmPair};
 use crate::geometry::polytope::{self, EdgePairs, PolyContact, Polytope};
 use crate::geometry::sq_poly::{sq_poly, PlacedPolytope, Radii, Search};
 use crate::geometry::superquadric::Superquadric;
-use crate::geometry::{mesh_convex, overlap_volume};
+use crate::geometry::{cylinder_volume, mesh_convex, overlap_volume};
 use crate::grid::PeriodicBox;
 use crate::math::{Quat, Vec3};
 use crate::particles::Spheres;
@@ -822,36 +822,12 @@ impl XContact {
     }
 }
 
-/// The plane a wall presents to an exact body centred at `x` (a cylinder's: its tangent
-/// plane at the radial direction of `x`, what a polyhedron under a volume law meets): a point
-/// on it and the unit
-/// normal into the particle side; `None` where the body is beyond a finite cylinder's end
-/// (no contact is computed there) or on its axis.
-fn wall_plane(geom: &WallGeom, x: Vec3) -> Option<(Vec3, Vec3)> {
+/// The plane of a plane wall: a point on it and the unit normal into the particle side
+/// (`None` for a cylinder or a mesh, which [`wall`] and [`mesh_contacts`] meet exactly).
+fn wall_plane(geom: &WallGeom) -> Option<(Vec3, Vec3)> {
     match *geom {
         WallGeom::Plane { point, normal } => Some((point, normal)),
-        WallGeom::Cylinder {
-            center,
-            axis,
-            radius,
-            half_length,
-            inside,
-        } => {
-            let w = x - center;
-            let h = w.dot(axis);
-            if half_length.is_some_and(|hl| h.abs() > hl) {
-                return None;
-            }
-            let radial = w - axis * h;
-            let rho = radial.norm();
-            if rho < 1e-300 {
-                return None;
-            }
-            let rhat = radial / rho;
-            let point = center + axis * h + rhat * radius;
-            Some((point, if inside { -rhat } else { rhat }))
-        }
-        WallGeom::Mesh { .. } => None,
+        WallGeom::Cylinder { .. } | WallGeom::Mesh { .. } => None,
     }
 }
 
@@ -879,17 +855,29 @@ pub fn wall(
         if half_length.is_some_and(|hl| h.abs() > hl) {
             return None;
         }
-        // A polyhedron under a law on the overlap volume keeps the tangent plane (the volume
-        // kernel is the plane's).
-        if let (Surface::Poly(p), false) = (body.surf, props.volume) {
-            let c =
-                polytope::poly_cylinder(p, x, body.orientation, (center, axis, radius), inside)?;
+        if let Surface::Poly(p) = body.surf {
+            let cyl = (center, axis, radius);
+            let c = polytope::poly_cylinder(p, x, body.orientation, cyl, inside)?;
+            // A law on the overlap volume: the part of the body past the surface, through
+            // its line of action, the normal along its area vector.
+            let (point, normal, volume) = match props.volume {
+                true => {
+                    match cylinder_volume::poly_cylinder_volume(p, x, body.orientation, cyl, inside)
+                    {
+                        Some(v) if v.area.norm() > 0.0 => {
+                            (v.point, -v.area / v.area.norm(), (v.volume, v.area.norm()))
+                        }
+                        _ => (c.point, -c.normal, (0.0, 0.0)),
+                    }
+                }
+                false => (c.point, -c.normal, (0.0, 0.0)),
+            };
             return Some(wall_record(
                 (w, 0),
                 wall,
                 (s, x),
-                (c.depth, c.point, -c.normal, body.cap),
-                (0.0, 0.0),
+                (c.depth, point, normal, body.cap),
+                volume,
                 body.size,
                 sph,
                 b,
@@ -916,7 +904,7 @@ pub fn wall(
             ));
         }
     }
-    let (point, normal) = wall_plane(&wall.geom, x)?;
+    let (point, normal) = wall_plane(&wall.geom)?;
     plane_contact(w, 0, wall, point, normal, x, s, sph, b, ex, props)
 }
 
@@ -942,7 +930,7 @@ pub fn wall_looked(
         return self::wall(w, wall, s, sph, b, ex, props);
     }
     let x = sph.pos[s];
-    let (point, normal) = wall_plane(&wall.geom, x)?;
+    let (point, normal) = wall_plane(&wall.geom)?;
     let q = *ex.quat.get(look.owner as usize)?;
     let ax = look.semi_axes;
     // `Placed::support(−n)` of the ellipsoid: A²d/|Ad| in the body frame.

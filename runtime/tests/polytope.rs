@@ -5,6 +5,8 @@
 mod common;
 
 use common::{cube_polytope, hull_polytope, icosahedron_polytope};
+use dem_runtime::geometry::cylinder_volume::poly_cylinder_volume;
+use dem_runtime::geometry::overlap_volume::poly_poly_volume;
 use dem_runtime::geometry::polyhedron::ConvexPolyhedron;
 use dem_runtime::geometry::polytope::{
     poly_cylinder, poly_plane, poly_poly, poly_sphere, EdgePairs, PolyContact, Polytope,
@@ -506,4 +508,202 @@ fn an_icosahedron_meets_a_cylinder_as_brute_force_says() {
         }
     }
     assert!(touching > 100, "{touching}");
+}
+
+/// A box of half sides (hx, w, l) about the z axis's cylinder of radius R = 1, its faces along
+/// the axes, in closed form (elementary integrals, exact up to round-off; 1e-12):
+/// - inside a drum, the box x ∈ [x0, x1] with x1 > R and √(R² − w²) > x0: the slice beyond
+///   the circle has area 2w x1 − ∫ √(R² − y²) dy over |y| < w, the volume 2l times it; the
+///   body's boundary outside is its outer face (area 4wl along +x) and two strips of its
+///   sides, which cancel; the line of action is the x axis through the region's centroid;
+/// - outside a pillar, x0 < R < x1 and w > √(R² − x0²): the slice within is the circular
+///   segment R² acos(x0/R) − x0 √(R² − x0²), its boundary inside the pillar the face's chord
+///   of length 2√(R² − x0²), along −x.
+///   Turned about the axis and moved along it, nothing changes but by the same turn.
+#[test]
+fn a_box_meets_a_cylinder_by_volume_in_closed_form() {
+    let r: f64 = 1.0;
+    let (w, l) = (0.4, 0.7);
+    let boxed = |x0: f64, x1: f64| {
+        let hx = 0.5 * (x1 - x0);
+        let pts: Vec<Vec3> = (0..8)
+            .map(|k| {
+                let s = |b: usize, h: f64| if k >> b & 1 == 1 { h } else { -h };
+                Vec3::new(s(0, hx), s(1, w), s(2, l))
+            })
+            .collect();
+        (hull_polytope(&pts), Vec3::new(0.5 * (x0 + x1), 0.0, 0.0))
+    };
+    let prim = |y: f64| 0.5 * (y * (r * r - y * y).sqrt() + r * r * (y / r).asin());
+    let z = Vec3::new(0.0, 0.0, 1.0);
+    for turn in [0.0, 0.7, 2.9] {
+        let q = Quat::from_axis_angle(z, turn);
+        let shift = z * 0.37;
+        // A drum.
+        let (x0, x1) = (0.5, 1.08);
+        let (b, c) = boxed(x0, x1);
+        let v = poly_cylinder_volume(&b, q.rotate(c) + shift, q, (Vec3::ZERO, z, r), true)
+            .expect("overlap");
+        let slice = 2.0 * w * x1 - (prim(w) - prim(-w));
+        assert!((v.volume - 2.0 * l * slice).abs() < 1e-12, "{v:?}");
+        let s = q.rotate(Vec3::new(4.0 * w * l, 0.0, 0.0));
+        assert!(close(v.area, s, 1e-12), "{v:?}");
+        // ∫∫ x over the slice beyond the circle: ∫ (x1² − (R² − y²))/2 dy.
+        let mx = 0.5 * (2.0 * w * (x1 * x1 - r * r) + 2.0 * w * w * w / 3.0);
+        let point = q.rotate(Vec3::new(mx / slice, 0.0, 0.0)) + shift;
+        assert!(close(v.point, point, 1e-12), "{v:?} {point:?}");
+        // A pillar.
+        let (x0, x1) = (0.95, 1.6);
+        let (b, c) = boxed(x0, x1);
+        let v = poly_cylinder_volume(&b, q.rotate(c) + shift, q, (Vec3::ZERO, z, r), false)
+            .expect("overlap");
+        let chord = (r * r - x0 * x0).sqrt();
+        let seg = r * r * (x0 / r).acos() - x0 * chord;
+        assert!((v.volume - 2.0 * l * seg).abs() < 1e-12, "{v:?}");
+        let s = q.rotate(Vec3::new(-2.0 * chord * 2.0 * l, 0.0, 0.0));
+        assert!(close(v.area, s, 1e-12), "{v:?}");
+        // The segment's centroid: (2/3) chord³ / seg from the centre.
+        let point = q.rotate(Vec3::new(2.0 / 3.0 * chord.powi(3) / seg, 0.0, 0.0)) + shift;
+        assert!(close(v.point, point, 1e-12), "{v:?} {point:?}");
+        // Apart: nothing.
+        let (b, c) = boxed(0.2, 0.9);
+        assert!(
+            poly_cylinder_volume(&b, q.rotate(c) + shift, q, (Vec3::ZERO, z, r), true).is_none()
+        );
+        let (b, c) = boxed(1.05, 1.6);
+        assert!(
+            poly_cylinder_volume(&b, q.rotate(c) + shift, q, (Vec3::ZERO, z, r), false).is_none()
+        );
+    }
+}
+
+/// The prism from z = −l to l over the polygon of `ring` (angles ascending over one turn,
+/// with their radii) about the z axis.
+fn prism(ring: &[(f64, f64)], l: f64) -> Polytope {
+    let n = ring.len();
+    let at = |(th, r): (f64, f64), z: f64| Vec3::new(r * th.cos(), r * th.sin(), z);
+    let mut v: Vec<Vec3> = ring.iter().map(|&p| at(p, -l)).collect();
+    v.extend(ring.iter().map(|&p| at(p, l)));
+    let mut t = Vec::new();
+    for k in 0..n {
+        let k1 = (k + 1) % n;
+        t.push([k, k1, n + k1]);
+        t.push([k, n + k1, n + k]);
+    }
+    for k in 1..n - 1 {
+        t.push([0, k + 1, k]);
+        t.push([n, n + k, n + k + 1]);
+    }
+    Polytope::new(v, &t).expect("prism")
+}
+
+/// Random icosahedra (circumradius 1) against a cylinder of radius 10 about z: the volume
+/// beyond a drum's radius, or within a pillar's, lies between what the same body shares with
+/// the prisms inscribed in the cylinder and circumscribed about it (the polyhedral overlap,
+/// an independent kernel), polygons of spacing 3.75e-5 rad where the body is (their
+/// sagitta 1.8e-9); the area vectors and lines of action agree with theirs to 1e-7. The same
+/// configuration turned as a whole gives the same quantities turned (1e-11).
+#[test]
+fn icosahedra_share_with_a_cylinder_what_fine_prisms_bracket() {
+    let ico = icosahedron_polytope(1.0);
+    let r = 10.0;
+    let z = Vec3::new(0.0, 0.0, 1.0);
+    let mut rng = Rng::new(11);
+    let mut checked = 0;
+    for inside in [true, false] {
+        for _ in 0..6 {
+            let q = Quat::from_axis_angle(
+                Vec3::new(
+                    rng.uniform(-1.0, 1.0),
+                    rng.uniform(-1.0, 1.0),
+                    rng.uniform(-1.0, 1.0),
+                ),
+                rng.uniform(0.0, 6.0),
+            )
+            .normalized();
+            let phi = rng.uniform(-3.0, 3.0);
+            let gap = rng.uniform(0.4, 0.9);
+            let rho = if inside { r - gap } else { r + gap };
+            let x = Vec3::new(phi.cos(), phi.sin(), 0.0) * rho + z * rng.uniform(-1.0, 1.0);
+            let Some(v) = poly_cylinder_volume(&ico, x, q, (Vec3::ZERO, z, r), inside) else {
+                continue;
+            };
+            checked += 1;
+            // Fine within ±0.15 rad of the body's direction, coarse elsewhere.
+            let mut angles: Vec<f64> = (0..8_000)
+                .map(|k| phi - 0.15 + 0.3 * k as f64 / 8_000.0)
+                .collect();
+            angles.extend(
+                (1..60).map(|k| phi + 0.15 + (std::f64::consts::TAU - 0.3) * k as f64 / 60.0),
+            );
+            let ins: Vec<(f64, f64)> = angles.iter().map(|&a| (a, r)).collect();
+            let circ: Vec<(f64, f64)> = (0..angles.len())
+                .map(|k| {
+                    let (a, b) = (
+                        angles[k],
+                        angles
+                            .get(k + 1)
+                            .copied()
+                            .unwrap_or(angles[0] + std::f64::consts::TAU),
+                    );
+                    (0.5 * (a + b), r / (0.5 * (b - a)).cos())
+                })
+                .collect();
+            let id = Quat::IDENTITY;
+            // The slab of the polyhedral overlap along the radial direction, towards the
+            // prism (a pillar) or through all of the body (a drum).
+            let radial = Vec3::new(phi.cos(), phi.sin(), 0.0);
+            let toward = if inside { radial } else { -radial };
+            let share = |ring: &[(f64, f64)]| {
+                let p = prism(ring, 30.0);
+                poly_poly_volume(&ico, x, q, &p, Vec3::ZERO, id, toward)
+            };
+            let (vi, vc) = (share(&ins), share(&circ));
+            if inside {
+                // Beyond the radius: the body less what it shares with the prism.
+                let whole = 4.0 / 3.0 * std::f64::consts::PI * ico.volume_radius.powi(3);
+                let lo = whole - vc.map_or(0.0, |c| c.volume);
+                let hi = whole - vi.map_or(0.0, |c| c.volume);
+                assert!(
+                    v.volume >= lo - 1e-12 && v.volume <= hi + 1e-12,
+                    "{} not in [{lo}, {hi}]",
+                    v.volume
+                );
+                let c = vi.expect("shared");
+                assert!(close(v.area, -c.area, 1e-7), "{v:?} {c:?}");
+                // The same line of action (the complement's area and moment are minus the
+                // shared part's), though not the same point on it.
+                let off = (v.point - c.point).cross(c.area).norm() / c.area.norm();
+                assert!(off < 1e-6, "{off} {v:?} {c:?}");
+            } else {
+                let (lo, hi) = (vi.map_or(0.0, |c| c.volume), vc.expect("shared").volume);
+                assert!(
+                    v.volume >= lo - 1e-12 && v.volume <= hi + 1e-12,
+                    "{} not in [{lo}, {hi}]",
+                    v.volume
+                );
+                let c = vc.expect("shared");
+                assert!(close(v.area, c.area, 1e-7), "{v:?} {c:?}");
+                // The lines of action: the same line, so the same point nearest the centroid.
+                assert!(close(v.point, c.point, 1e-6), "{v:?} {c:?}");
+            }
+            // Turned as a whole.
+            let t = Quat::from_axis_angle(Vec3::new(0.3, -0.5, 0.8), 1.1).normalized();
+            let u = poly_cylinder_volume(
+                &ico,
+                t.rotate(x),
+                t.compose(q),
+                (Vec3::ZERO, t.rotate(z), r),
+                inside,
+            )
+            .expect("turned");
+            assert!(
+                (u.volume - v.volume).abs() < 1e-11 * v.volume.max(1e-3),
+                "{u:?} {v:?}"
+            );
+            assert!(close(u.area, t.rotate(v.area), 1e-11));
+            assert!(close(u.point, t.rotate(v.point), 1e-10));
+        }
+    }
+    assert!(checked >= 8, "{checked}");
 }

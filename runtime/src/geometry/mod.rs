@@ -15,6 +15,8 @@
 //! - [`sq_poly`] — signed distance, normal and contact point of an ellipsoid or superquadric
 //!   against a convex polyhedron: the separating-axis gap maximised over the polyhedron's
 //!   faces, vertices and edges.
+//! - [`cylinder_volume`] — the overlap volume of a convex polyhedron with a drum or a pillar
+//!   (slices across the axis, each exact, integrated by tanh-sinh quadrature).
 //! - [`numerics`] — Gamma/Beta functions, tanh-sinh quadrature, small linear algebra.
 //!
 //! All lengths are in the shape's own units (SI in the engine); mass properties are per unit
@@ -22,6 +24,7 @@
 //! prepared surfaces) and `exact` (the narrow phase of every exact and polyhedral pair).
 
 pub mod contact_sq;
+pub mod cylinder_volume;
 pub mod descriptors;
 pub mod ellipsoid_lanes;
 pub mod mesh_convex;

@@ -64,11 +64,15 @@ fn clip(poly: &[Vec3], n: Vec3, off: f64, out: &mut Vec<Vec3>) {
 /// Sums of the clipped faces: volume, its first moment, and the area vector and moment of
 /// the first body's faces.
 #[derive(Default)]
-struct Sums {
-    volume: f64,
-    moment1: Vec3,
-    area: Vec3,
-    torque: Vec3,
+pub(super) struct Sums {
+    /// Volume, m³.
+    pub(super) volume: f64,
+    /// First moment of the volume about the reference point, m⁴.
+    pub(super) moment1: Vec3,
+    /// The first body's area vector inside the second, m².
+    pub(super) area: Vec3,
+    /// That area's moment about the reference point, m³.
+    pub(super) torque: Vec3,
 }
 
 impl Sums {
@@ -99,7 +103,7 @@ impl Sums {
     }
 
     /// The contact, in the frame the sums were taken in (reference point `o`).
-    fn contact(&self, o: Vec3) -> Option<VolumeContact> {
+    pub(super) fn contact(&self, o: Vec3) -> Option<VolumeContact> {
         let s2 = self.area.norm2();
         if !(self.volume > 0.0 && s2 > 0.0) {
             return None;
