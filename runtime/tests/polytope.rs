@@ -15,6 +15,16 @@ use dem_runtime::math::{Quat, Vec3};
 use dem_runtime::rng::Rng;
 use std::f64::consts::{FRAC_PI_4, SQRT_2};
 
+/// A random orientation (unit quaternion about a random axis).
+fn random_turn(rng: &mut Rng) -> Quat {
+    let axis = Vec3::new(
+        rng.uniform(-1.0, 1.0),
+        rng.uniform(-1.0, 1.0),
+        rng.uniform(-1.0, 1.0),
+    );
+    Quat::from_axis_angle(axis, rng.uniform(0.0, 6.0)).normalized()
+}
+
 fn close(a: Vec3, b: Vec3, tol: f64) -> bool {
     (a - b).norm() <= tol
 }
@@ -450,14 +460,7 @@ fn an_icosahedron_meets_a_cylinder_as_brute_force_says() {
     let mut touching = 0;
     for inside in [true, false] {
         for _ in 0..200 {
-            let q = Quat::from_axis_angle(
-                Vec3::new(
-                    rng.uniform(-1.0, 1.0),
-                    rng.uniform(-1.0, 1.0),
-                    rng.uniform(-1.0, 1.0),
-                ),
-                rng.uniform(0.0, 6.0),
-            );
+            let q = random_turn(&mut rng);
             let phi = rng.uniform(0.0, std::f64::consts::TAU);
             let gap = rng.uniform(0.3, 1.2);
             let rho = if inside { 10.0 - gap } else { 10.0 + gap };
@@ -612,15 +615,7 @@ fn icosahedra_share_with_a_cylinder_what_fine_prisms_bracket() {
     let mut checked = 0;
     for inside in [true, false] {
         for _ in 0..6 {
-            let q = Quat::from_axis_angle(
-                Vec3::new(
-                    rng.uniform(-1.0, 1.0),
-                    rng.uniform(-1.0, 1.0),
-                    rng.uniform(-1.0, 1.0),
-                ),
-                rng.uniform(0.0, 6.0),
-            )
-            .normalized();
+            let q = random_turn(&mut rng);
             let phi = rng.uniform(-3.0, 3.0);
             let gap = rng.uniform(0.4, 0.9);
             let rho = if inside { r - gap } else { r + gap };
