@@ -35,8 +35,9 @@
 //! surface comes from slices across the axis ([`cylinder_volume`]), its force along that
 //! part's area vector. A mesh meets every exact body exactly at its faces,
 //! edges and vertices ([`crate::geometry::mesh_convex`], one contact per touching surface,
-//! keyed by patch as for spheres); a polyhedron under a law on the overlap volume through the
-//! tangent plane at the closest point of each patch its bounding sphere touches.
+//! keyed by patch as for spheres); a polyhedron under a law on the overlap volume shares with
+//! each patch the part of the solid behind it, split among the mesh's triangles by the
+//! wedges of their edges' bisecting planes (exact, one contact per patch).
 //!
 //! **The Hertz radius.** A Hertz-type law takes the reduced radius 1/(1/R_a + 1/R_b) of the
 //! Gaussian radii of curvature √(r₁ r₂) at the witness points (Podlozhnyuk, Pirker & Kloss
@@ -971,8 +972,7 @@ pub fn wall_looked(
 /// `out`: through [`mesh_convex`], exact at faces, edges and vertices, one contact per
 /// touching surface keyed by patch as for spheres (ellipsoids and superquadrics by their
 /// support maps, polyhedra by their vertices and edges). A polyhedron under a law on the
-/// overlap volume meets the tangent plane at each touched patch's closest point instead (the
-/// volume kernel is the plane's; exact on a flat patch).
+/// overlap volume goes through `mesh_volume_contacts` instead.
 #[allow(clippy::too_many_arguments)]
 pub fn mesh_contacts(
     w: usize,
@@ -1000,17 +1000,20 @@ pub fn mesh_contacts(
     else {
         return;
     };
-    if matches!(body.surf, Surface::Poly(_)) && props.volume {
-        // A law on the overlap volume: the polyhedron's cut by each touched patch's tangent
-        // plane (the volume kernel is the plane's; exact on a flat patch).
-        for hit in hits {
-            let point = x - hit.normal * (sph.radius[s] - hit.overlap);
-            if let Some(g) =
-                plane_contact(w, hit.sub, wall, point, hit.normal, x, s, sph, b, ex, props)
-            {
-                out.push((*hit, g));
-            }
-        }
+    if let (Surface::Poly(p), true) = (body.surf, props.volume) {
+        mesh_volume_contacts(
+            w,
+            wall,
+            (p, &body),
+            (x, s),
+            hits,
+            &mesh.0,
+            (*rotation, *origin),
+            sph,
+            b,
+            props,
+            out,
+        );
         return;
     }
     // The body in the mesh frame, and its periodic images where its bounding sphere crosses
@@ -1111,6 +1114,148 @@ pub fn mesh_contacts(
             normal,
             sub: c.patch,
         };
+        out.push((hit, g));
+    }
+}
+
+/// A polyhedron under a law on the overlap volume against a mesh: one contact per flat
+/// patch, the volume it shares with the solid behind the patch's triangles. The solid behind
+/// the mesh is split among its triangles by wedges: behind a triangle's plane and, across
+/// each edge, on its side of the plane through the edge that bisects the two triangles'
+/// normals (through the edge along the normal where the mesh ends), so that where the mesh
+/// bends, each part of the body behind it is counted once, behind the face it is nearest in
+/// angle, for a ridge and a valley alike. Each wedge's share is exact
+/// ([`overlap_volume::poly_region_volume`]); a patch's contact sums its triangles' volumes
+/// and area vectors, its force along the sum through the line of the summed moments; its
+/// overlap is the deepest point of the shared parts behind their triangles. *Why
+/// not the tangent plane of each touched patch:* where a body straddles an edge between two
+/// patches, each patch's infinite plane cut the whole body, and a tessellated curve gave
+/// nearly twice the force there. Periodic images of the body are not looked for (as
+/// before).
+#[allow(clippy::too_many_arguments)]
+fn mesh_volume_contacts(
+    w: usize,
+    wall: &WallState,
+    (p, body): (&Polytope, &Body),
+    (x, s): (Vec3, usize),
+    hits: &[WallHit],
+    mesh: &crate::mesh::TriMesh,
+    (rotation, origin): (Quat, Vec3),
+    sph: &Spheres,
+    b: &Bodies,
+    props: PairProps,
+    out: &mut Vec<(WallHit, ContactGeom)>,
+) {
+    let centre = rotation.rotate_inv(x - origin);
+    let q = rotation.conj().compose(body.orientation);
+    let mut tris = Vec::new();
+    mesh.candidates(centre, p.bounding_radius, &mut tris);
+    // Per patch: volume, area vector, its moment, volume-weighted point, depth.
+    let mut patches: Vec<(u32, f64, Vec3, Vec3, Vec3, f64)> = Vec::new();
+    let mut region: Vec<(Vec3, f64)> = Vec::with_capacity(4);
+    for &t in &tris {
+        let t = t as usize;
+        let tri = mesh.triangles[t];
+        let [va, vb, vc] = mesh.corners(t);
+        let nt = mesh.normal(t);
+        // The body's side of the triangle: that of its bounding sphere's contact with the
+        // patch (from the nearest point of the mesh to the centre), else its centre's. *Why
+        // not always the centre's side:* a centre past the plane of a triangle at the mesh's
+        // rim (a hopper's outlet) put the body behind it.
+        let patch = mesh.patch[t];
+        let toward = hits
+            .iter()
+            .find(|h| h.sub == patch)
+            .map_or(centre - va, |h| rotation.rotate_inv(h.normal));
+        let side = if nt.dot(toward) >= 0.0 { 1.0 } else { -1.0 };
+        let n = nt * side;
+        // The body's lowest point along n: behind the plane or not at all.
+        let below = p.support_value(q.rotate_inv(-n)) - n.dot(centre - va);
+        if below.is_nan() || below <= 0.0 {
+            continue;
+        }
+        region.clear();
+        region.push((n, n.dot(va)));
+        let interior = (va + vb + vc) / 3.0;
+        for e in 0..3 {
+            let (i, j) = (tri[e], tri[(e + 1) % 3]);
+            let (pi, pj) = (mesh.vertices[i as usize], mesh.vertices[j as usize]);
+            let across = tris.iter().map(|&o| o as usize).find(|&o| {
+                let ot = mesh.triangles[o];
+                o != t && ot.contains(&i) && ot.contains(&j)
+            });
+            // The neighbour's normal on the body's side: a consistent winding runs the shared
+            // edge the other way.
+            let m = match across {
+                Some(o) => {
+                    let ot = mesh.triangles[o];
+                    let same = (0..3).any(|k| ot[k] == i && ot[(k + 1) % 3] == j);
+                    let n2 = mesh.normal(o) * if same { -side } else { side };
+                    let m = n + n2;
+                    if m.norm2() > 1e-12 {
+                        m
+                    } else {
+                        n
+                    }
+                }
+                None => n,
+            };
+            let mut bn = (pj - pi).cross(m);
+            if bn.dot(interior - pi) < 0.0 {
+                bn = -bn;
+            }
+            let len = bn.norm();
+            if len > 0.0 {
+                let bn = bn / len;
+                region.push((-bn, -bn.dot(pi)));
+            }
+        }
+        let Some((v, depth)) = overlap_volume::poly_region_volume(p, centre, q, &region) else {
+            continue;
+        };
+        let entry = match patches.iter().position(|e| e.0 == patch) {
+            Some(k) => &mut patches[k],
+            None => {
+                patches.push((patch, 0.0, Vec3::ZERO, Vec3::ZERO, Vec3::ZERO, 0.0));
+                let k = patches.len() - 1;
+                &mut patches[k]
+            }
+        };
+        entry.1 += v.volume;
+        entry.2 += v.area;
+        entry.3 += v.point.cross(v.area);
+        entry.4 += v.point * v.volume;
+        entry.5 = entry.5.max(depth);
+    }
+    patches.sort_by_key(|e| e.0);
+    for (patch, volume, area, moment, weighted, depth) in patches {
+        let s2 = area.norm2();
+        if !(volume > 0.0 && s2 > 0.0) {
+            continue;
+        }
+        // The line of action of the summed area and moment, at its point nearest the
+        // volume-weighted mean of the triangles' points.
+        let g = weighted / volume;
+        let x0 = area.cross(moment) / s2;
+        let point = x0 + area * ((g - x0).dot(area) / s2);
+        let point_w = origin + rotation.rotate(point);
+        let normal = -rotation.rotate(area) / s2.sqrt();
+        let hit = WallHit {
+            overlap: depth,
+            normal,
+            sub: patch,
+        };
+        let g = wall_record(
+            (w, patch),
+            wall,
+            (s, x),
+            (depth, point_w, normal, body.cap),
+            (volume, s2.sqrt()),
+            body.size,
+            sph,
+            b,
+            props,
+        );
         out.push((hit, g));
     }
 }

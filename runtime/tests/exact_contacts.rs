@@ -937,3 +937,182 @@ fn exact_pair_records_carry_the_contact_kinematics() {
     );
     assert!(c.ratio > 0.0 && c.ratio < 1e-3, "{c:?}");
 }
+
+/// A cube under a law on the overlap volume straddles the bend of a mesh of two flat patches
+/// (planes z = z0 ∓ α y on either side of y = 0, two triangles each), a ridge and a valley.
+/// The patches' contacts together share with it what the solid behind the mesh holds,
+/// computed apart from the engine: the ridge's solid is convex (the roof below both planes:
+/// a prism, `poly_poly_volume`), the valley's the union of the half-spaces below each plane,
+/// |A ∩ (H1 ∪ H2)| = |A ∩ H1| + |A ∩ H2| − |A ∩ H1 ∩ H2| (`poly_plane_volume` twice, less the
+/// roof); the area vectors add the same way (exact: 1e-12). The tangent planes of the two
+/// patches, before, cut the whole cube each: 3.9 times the volume at the ridge, 2 % more at
+/// the valley (checked to differ by more than 1 %).
+#[test]
+fn a_cube_across_a_mesh_bend_shares_what_lies_behind_it() {
+    use dem_runtime::geometry::overlap_volume::{poly_plane_volume, poly_poly_volume};
+    use dem_runtime::reference::feng_volume;
+    let (h, l, z0, alpha) = (1e-3, 0.01, -5e-3, 0.3);
+    let turn = Quat::from_axis_angle(
+        Vec3::new(0.3, -0.5, 0.8) / Vec3::new(0.3, -0.5, 0.8).norm(),
+        0.4,
+    )
+    .normalized();
+    for ridge in [true, false] {
+        let mut sc = scene_of(vec![cube(h)], 5e6, 0.02);
+        sc.groups[0].orientation = OrientationInit::Fixed([turn.w, turn.x, turn.y, turn.z]);
+        let zy = |y: f64| {
+            if ridge {
+                z0 - alpha * y.abs()
+            } else {
+                z0 + alpha * y.abs()
+            }
+        };
+        let v = |x: f64, y: f64| [x, y, zy(y)];
+        sc.walls.push(mesh_wall(
+            if ridge { "ridge" } else { "valley" },
+            &[
+                [v(-l, -l), v(l, -l), v(l, 0.0)],
+                [v(-l, -l), v(l, 0.0), v(-l, 0.0)],
+                [v(-l, 0.0), v(l, 0.0), v(l, l)],
+                [v(-l, 0.0), v(l, l), v(-l, l)],
+            ],
+        ));
+        let mut sim = Simulation::new(
+            &sc,
+            vec![feng_volume(1e5, 0.0)],
+            1e-9,
+            std::path::Path::new("."),
+        )
+        .expect("simulation");
+        let x0 = Vec3::new(0.2 * h, 0.3 * h, z0 + if ridge { 0.7 * h } else { 1.1 * h });
+        sim.set_particle_state(0, x0, Vec3::ZERO, Vec3::ZERO)
+            .expect("state");
+        sim.step().expect("step");
+        let (x, q) = (sim.particles().pos[0], sim.particles().quat[0]);
+        let c = sim.contacts();
+        assert_eq!(c.len(), 2, "one contact per patch: {c:?}");
+        let volume: f64 = c.iter().map(|k| k.overlap_volume).sum();
+        let area = c
+            .iter()
+            .fold(Vec3::ZERO, |s, k| s - k.normal * k.contact_area);
+        // The roof below both planes within the mesh, as a convex prism along x.
+        let deep = z0 - 0.02;
+        let mut pts = Vec::new();
+        for xx in [-l, l] {
+            for (y, z) in [
+                (-l, z0 - alpha * l),
+                (0.0, z0),
+                (l, z0 - alpha * l),
+                (l, deep),
+                (-l, deep),
+            ] {
+                pts.push(Vec3::new(xx, y, z));
+            }
+        }
+        let roof = hull_polytope(&pts);
+        let hull =
+            dem_runtime::geometry::polyhedron::ConvexPolyhedron::from_points(&pts).expect("roof");
+        let body = cube_polytope(h);
+        let down = Vec3::new(0.0, 0.0, -1.0);
+        let shared = poly_poly_volume(&body, x, q, &roof, hull.centroid(), Quat::IDENTITY, down);
+        let cut =
+            |nrm: Vec3| poly_plane_volume(&body, x, q, Vec3::new(0.0, 0.0, z0), nrm).expect("cut");
+        // The two planes' normals (up, the cube's side): z = z0 ∓ α y on the side y > 0.
+        let s = if ridge { 1.0 } else { -1.0 };
+        let n_pos = Vec3::new(0.0, s * alpha, 1.0) / (1.0 + alpha * alpha).sqrt();
+        let n_neg = Vec3::new(0.0, -s * alpha, 1.0) / (1.0 + alpha * alpha).sqrt();
+        let (c1, c2) = (cut(n_pos), cut(n_neg));
+        let (want_v, want_s) = if ridge {
+            let s = shared.expect("the cube reaches into the roof");
+            (s.volume, s.area)
+        } else {
+            let (sv, ss) = shared.map_or((0.0, Vec3::ZERO), |s| (s.volume, s.area));
+            (c1.volume + c2.volume - sv, c1.area + c2.area - ss)
+        };
+        // What the two patches' tangent planes gave: each plane's whole cut.
+        let planes = c1.volume + c2.volume;
+        assert!(rel(planes, want_v) > 0.01, "{planes} {want_v}");
+        assert!(rel(volume, want_v) < 1e-12, "{volume} vs {want_v} ({c:?})");
+        assert!(
+            (area - want_s).norm() < 1e-12 * want_s.norm(),
+            "{area:?} vs {want_s:?}"
+        );
+        assert!(want_v > 0.0);
+    }
+}
+
+/// A tilted cube under a law on the overlap volume hangs over the rim of a flat mesh (the
+/// square x ∈ [−l, 0], z = z0, two triangles): only the part over the mesh counts. Its volume
+/// is what the cube shares with the box x ≤ 0, z ≤ z0 under the mesh (`poly_poly_volume`,
+/// 1e-12), and the contact's overlap is the depth of that part, less than that of the cube's
+/// lowest corner, which hangs beyond the rim. *Why:* the infinite plane's depth grew as a
+/// grain slid off a hopper's outlet while its volume shrank, and the run stopped as unstable.
+#[test]
+fn a_cube_over_a_mesh_rim_counts_only_the_part_over_the_mesh() {
+    use dem_runtime::geometry::overlap_volume::poly_poly_volume;
+    use dem_runtime::reference::feng_volume;
+    let (h, l, z0) = (1e-3, 0.01, -5e-3);
+    let turn = Quat::from_axis_angle(Vec3::new(0.0, 1.0, 0.0), 0.5).normalized();
+    let mut sc = scene_of(vec![cube(h)], 5e6, 0.02);
+    sc.groups[0].orientation = OrientationInit::Fixed([turn.w, turn.x, turn.y, turn.z]);
+    sc.walls.push(mesh_wall(
+        "rim",
+        &[
+            [[-l, -l, z0], [0.0, -l, z0], [0.0, l, z0]],
+            [[-l, -l, z0], [0.0, l, z0], [-l, l, z0]],
+        ],
+    ));
+    let mut sim = Simulation::new(
+        &sc,
+        vec![feng_volume(1e5, 0.0)],
+        1e-9,
+        std::path::Path::new("."),
+    )
+    .expect("simulation");
+    sim.set_particle_state(
+        0,
+        Vec3::new(-0.2 * h, 0.0, z0 + 1.1 * h),
+        Vec3::ZERO,
+        Vec3::ZERO,
+    )
+    .expect("state");
+    sim.step().expect("step");
+    let (x, q) = (sim.particles().pos[0], sim.particles().quat[0]);
+    let c = sim.contacts();
+    assert_eq!(c.len(), 1, "{c:?}");
+    let mut pts = Vec::new();
+    for xx in [-l, 0.0] {
+        for yy in [-l, l] {
+            for zz in [z0 - 0.01, z0] {
+                pts.push(Vec3::new(xx, yy, zz));
+            }
+        }
+    }
+    let under = hull_polytope(&pts);
+    let centroid = Vec3::new(-0.5 * l, 0.0, z0 - 0.005);
+    let body = cube_polytope(h);
+    let want = poly_poly_volume(
+        &body,
+        x,
+        q,
+        &under,
+        centroid,
+        Quat::IDENTITY,
+        Vec3::new(0.0, 0.0, -1.0),
+    )
+    .expect("shared");
+    assert!(
+        rel(c[0].overlap_volume, want.volume) < 1e-12,
+        "{c:?} {want:?}"
+    );
+    let lowest = (0..8)
+        .map(|k| {
+            let s = |b: usize| if k >> b & 1 == 1 { h } else { -h };
+            (x + q.rotate(Vec3::new(s(0), s(1), s(2)))).z
+        })
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        c[0].overlap > 0.0 && c[0].overlap < z0 - lowest - 0.1 * h,
+        "{c:?} lowest {lowest}"
+    );
+}

@@ -348,6 +348,104 @@ pub fn poly_plane_volume(
     })
 }
 
+/// The overlap of polyhedron `a` (centre `ca`, orientation `qa`) with the convex region
+/// where n · x ≤ off for every `(n, off)` of `region` (unit outward normals, world frame; the
+/// region may be unbounded, e.g. a wedge behind a mesh triangle): `None` when they share no
+/// volume. The intersection's boundary is a's faces clipped by the region's planes (a's
+/// own, whose area vector S_A and moment the law reads) and, on each plane, a's section
+/// clipped by the other planes: a square on the plane larger than a, clipped by a's face
+/// planes and the others (Sutherland–Hodgman, exact for convex polygons). With it, the
+/// depth of the intersection behind the first plane (its farthest vertex's distance, m).
+pub fn poly_region_volume(
+    a: &Polytope,
+    ca: Vec3,
+    qa: Quat,
+    region: &[(Vec3, f64)],
+) -> Option<(VolumeContact, f64)> {
+    SCRATCH.with_borrow_mut(|sc| {
+        // The region in a's frame.
+        sc.planes_b.clear();
+        sc.planes_b.extend(region.iter().map(|&(n, off)| {
+            let nb = qa.rotate_inv(n);
+            (nb, off - n.dot(ca))
+        }));
+        // A plane that leaves all of a outside: nothing shared.
+        if sc
+            .planes_b
+            .iter()
+            .any(|&(n, off)| a.vertices.iter().all(|&v| n.dot(v) > off))
+        {
+            return None;
+        }
+        sc.verts.clear();
+        sc.faces.clear();
+        for face in &a.faces {
+            sc.buf.0.clear();
+            sc.buf
+                .0
+                .extend(face.vertices.iter().map(|&v| a.vertices[v as usize]));
+            clip_all(sc.planes_b.iter().copied(), &mut sc.buf);
+            if sc.buf.0.len() >= 3 {
+                sc.faces
+                    .push((sc.verts.len(), sc.buf.0.len(), face.normal, true));
+                sc.verts.extend_from_slice(&sc.buf.0);
+            }
+        }
+        if sc.faces.is_empty() {
+            return None;
+        }
+        let size = 4.0 * a.bounding_radius;
+        for k in 0..sc.planes_b.len() {
+            let (n, off) = sc.planes_b[k];
+            // A square of side 2 size on the plane about the point nearest a's centre,
+            // counter-clockwise seen along n.
+            let t = if n.x.abs() < 0.9 {
+                Vec3::new(1.0, 0.0, 0.0)
+            } else {
+                Vec3::new(0.0, 1.0, 0.0)
+            };
+            let u = (t - n * t.dot(n)) / (t - n * t.dot(n)).norm();
+            let v = n.cross(u);
+            let p0 = n * off;
+            sc.buf.0.clear();
+            for (i, j) in [(1.0, -1.0), (1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+                sc.buf.0.push(p0 + u * (i * size) + v * (j * size));
+            }
+            let own = a.faces.iter().map(|f| (f.normal, f.offset));
+            let others = sc
+                .planes_b
+                .iter()
+                .enumerate()
+                .filter(|&(j, _)| j != k)
+                .map(|(_, &p)| p);
+            clip_all(own.chain(others), &mut sc.buf);
+            if sc.buf.0.len() >= 3 {
+                sc.faces.push((sc.verts.len(), sc.buf.0.len(), n, false));
+                sc.verts.extend_from_slice(&sc.buf.0);
+            }
+        }
+        let o = sc.verts.iter().fold(Vec3::ZERO, |s, &v| s + v) / sc.verts.len() as f64;
+        let mut sums = Sums::default();
+        for &(at, len, n, own) in &sc.faces {
+            sc.rel.clear();
+            sc.rel.extend(sc.verts[at..at + len].iter().map(|&v| v - o));
+            sums.add(&sc.rel, n, own);
+        }
+        let c = sums.contact(o)?;
+        let depth = sc.planes_b.first().map_or(0.0, |&(n, off)| {
+            sc.verts.iter().fold(0.0f64, |d, &v| d.max(off - n.dot(v)))
+        });
+        Some((
+            VolumeContact {
+                volume: c.volume,
+                area: qa.rotate(c.area),
+                point: ca + qa.rotate(c.point),
+            },
+            depth,
+        ))
+    })
+}
+
 /// The lens two spheres of radii `r1`, `r2` share with their centres `d` apart: its volume
 /// and the area of the circle where their surfaces meet (both 0 when they do not overlap;
 /// the smaller sphere's volume and its great circle's area when one holds the other).
@@ -588,6 +686,90 @@ mod tests {
     }
 
     /// Disjoint and merely touching cubes share no volume.
+    /// A region of one plane is the plane's cut (`poly_plane_volume`, whose reference point
+    /// on the plane leaves out the cut face); a slab of two parallel planes is the first cut
+    /// less the part beyond the second; a wedge of two planes through an edge of a cube's
+    /// face is what the convex polyhedron of that wedge shares with it (`poly_poly_volume`):
+    /// three independent routes, to 1e-14.
+    #[test]
+    fn a_region_of_planes_shares_what_the_other_kernels_say() {
+        let c = cube(0.5);
+        let q = Quat::from_axis_angle(Vec3::new(0.3, 0.4, 0.86), 0.7);
+        let q = Quat::new(q.w, q.x, q.y, q.z).normalized();
+        let ca = Vec3::new(0.1, -0.2, 0.3);
+        let n = Vec3::new(0.2, -0.3, 1.0) / Vec3::new(0.2, -0.3, 1.0).norm();
+        let p = ca - n * 0.25;
+        // The plane's region is below it: n · x ≤ n · p.
+        let (one, depth) = poly_region_volume(&c, ca, q, &[(n, n.dot(p))]).expect("cut");
+        // The deepest vertex below the plane: the cube's lowest corner.
+        let lowest = (0..8)
+            .map(|k| {
+                let s = |b: usize| if k >> b & 1 == 1 { 0.5 } else { -0.5 };
+                n.dot(ca + q.rotate(Vec3::new(s(0), s(1), s(2))))
+            })
+            .fold(f64::INFINITY, f64::min);
+        assert!((depth - (n.dot(p) - lowest)).abs() < 1e-14, "{depth}");
+        let plane = poly_plane_volume(&c, ca, q, p, n).expect("cut");
+        assert!(
+            (one.volume - plane.volume).abs() < 1e-14,
+            "{one:?} {plane:?}"
+        );
+        assert!((one.area - plane.area).norm() < 1e-14, "{one:?} {plane:?}");
+        assert!(
+            (one.point - plane.point).norm() < 1e-13,
+            "{one:?} {plane:?}"
+        );
+        // A slab: below the plane and above one 0.1 lower.
+        let (slab, _) =
+            poly_region_volume(&c, ca, q, &[(n, n.dot(p)), (-n, -n.dot(p) + 0.1)]).expect("slab");
+        let lower = poly_plane_volume(&c, ca, q, p - n * 0.1, n).expect("cut");
+        assert!((slab.volume - (plane.volume - lower.volume)).abs() < 1e-14);
+        // A wedge: the convex polyhedron of the wedge, truncated far away.
+        let e = Vec3::new(1.0, 0.0, 0.0);
+        let (n1, n2) = (
+            Vec3::new(0.0, -0.3, 1.0) / Vec3::new(0.0, -0.3, 1.0).norm(),
+            Vec3::new(0.0, 1.0, 0.4) / Vec3::new(0.0, 1.0, 0.4).norm(),
+        );
+        let apex = ca + Vec3::new(0.0, 0.2, 0.1);
+        let region = [(n1, n1.dot(apex)), (n2, n2.dot(apex))];
+        let (wedge_v, _) = poly_region_volume(&c, ca, q, &region).expect("wedge");
+        // The wedge's cross-section: the apex and a point 9 away along each plane, on the
+        // side where the other plane keeps it; as a prism along e.
+        let along = |n: Vec3, m: Vec3| {
+            let d = e.cross(n);
+            if m.dot(d) > 0.0 {
+                -d
+            } else {
+                d
+            }
+        };
+        let (a1, a2) = (apex + along(n1, n2) * 9.0, apex + along(n2, n1) * 9.0);
+        let mut pts = Vec::new();
+        for s in [-5.0, 5.0] {
+            for v in [apex, a1, a2] {
+                pts.push(v + e * s);
+            }
+        }
+        let hull = super::super::polyhedron::ConvexPolyhedron::from_points(&pts).expect("wedge");
+        let wp = Polytope::from_hull(&hull, hull.centroid(), Quat::IDENTITY).expect("faces");
+        let by_poly =
+            poly_poly_volume(&c, ca, q, &wp, hull.centroid(), Quat::IDENTITY, n1).expect("shared");
+        assert!(
+            (wedge_v.volume - by_poly.volume).abs() < 1e-14,
+            "{wedge_v:?} {by_poly:?}"
+        );
+        assert!(
+            (wedge_v.area - by_poly.area).norm() < 1e-14,
+            "{wedge_v:?} {by_poly:?}"
+        );
+        assert!(
+            (wedge_v.point - by_poly.point).norm() < 1e-13,
+            "{wedge_v:?} {by_poly:?}"
+        );
+        // Beyond the region: nothing.
+        assert!(poly_region_volume(&c, ca, q, &[(n, n.dot(ca) - 2.0)]).is_none());
+    }
+
     #[test]
     fn apart_cubes_share_nothing() {
         let c = cube(0.5);
