@@ -145,6 +145,33 @@ struct Scratch {
     rel: Vec<Vec3>,
 }
 
+impl Scratch {
+    /// Keeps the clipped polygon in `buf.0` as a face of the intersection (outward unit
+    /// normal `n`, `own` if part of the first body's boundary), unless clipped away.
+    fn keep(&mut self, n: Vec3, own: bool) {
+        if self.buf.0.len() >= 3 {
+            self.faces
+                .push((self.verts.len(), self.buf.0.len(), n, own));
+            self.verts.extend_from_slice(&self.buf.0);
+        }
+    }
+
+    /// The contact of the faces kept, about the mean of their vertices (inside the
+    /// intersection, so that the sums do not cancel digits of the bodies' size), in the frame
+    /// they were kept in.
+    fn contact(&mut self) -> Option<VolumeContact> {
+        let o = self.verts.iter().fold(Vec3::ZERO, |s, &v| s + v) / self.verts.len() as f64;
+        let mut sums = Sums::default();
+        for &(at, len, n, own) in &self.faces {
+            self.rel.clear();
+            self.rel
+                .extend(self.verts[at..at + len].iter().map(|&v| v - o));
+            sums.add(&self.rel, n, own);
+        }
+        sums.contact(o)
+    }
+}
+
 thread_local! {
     static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
 }
@@ -254,25 +281,22 @@ fn poly_poly_in(
         let face = &a.faces[f as usize];
         (face.normal, face.offset)
     }));
-    for &f in &sc.active_a {
-        let face = &a.faces[f as usize];
+    for i in 0..sc.active_a.len() {
+        let face = &a.faces[sc.active_a[i] as usize];
         sc.buf.0.clear();
         sc.buf
             .0
             .extend(face.vertices.iter().map(|&v| a.vertices[v as usize]));
         let pb = sc.planes_b.iter().copied();
         clip_all(pb.chain(std::iter::once((-n, -lo))), &mut sc.buf);
-        if sc.buf.0.len() >= 3 {
-            sc.faces
-                .push((sc.verts.len(), sc.buf.0.len(), face.normal, true));
-            sc.verts.extend_from_slice(&sc.buf.0);
-        }
+        sc.keep(face.normal, true);
     }
     if sc.faces.is_empty() {
         return None;
     }
     sc.planes_a.push((n, hi));
-    for (k, &g) in sc.active_b.iter().enumerate() {
+    for k in 0..sc.active_b.len() {
+        let g = sc.active_b[k];
         if !sc.own_b[k] {
             continue;
         }
@@ -285,19 +309,9 @@ fn poly_poly_in(
                 .map(|&v| sc.verts_b[v as usize]),
         );
         clip_all(sc.planes_a.iter().copied(), &mut sc.buf);
-        if sc.buf.0.len() >= 3 {
-            sc.faces.push((sc.verts.len(), sc.buf.0.len(), nf, false));
-            sc.verts.extend_from_slice(&sc.buf.0);
-        }
+        sc.keep(nf, false);
     }
-    let o = sc.verts.iter().fold(Vec3::ZERO, |s, &v| s + v) / sc.verts.len() as f64;
-    let mut sums = Sums::default();
-    for &(at, len, n, own) in &sc.faces {
-        sc.rel.clear();
-        sc.rel.extend(sc.verts[at..at + len].iter().map(|&v| v - o));
-        sums.add(&sc.rel, n, own);
-    }
-    let c = sums.contact(o)?;
+    let c = sc.contact()?;
     Some(VolumeContact {
         volume: c.volume,
         area: qa.rotate(c.area),
@@ -385,11 +399,7 @@ pub fn poly_region_volume(
                 .0
                 .extend(face.vertices.iter().map(|&v| a.vertices[v as usize]));
             clip_all(sc.planes_b.iter().copied(), &mut sc.buf);
-            if sc.buf.0.len() >= 3 {
-                sc.faces
-                    .push((sc.verts.len(), sc.buf.0.len(), face.normal, true));
-                sc.verts.extend_from_slice(&sc.buf.0);
-            }
+            sc.keep(face.normal, true);
         }
         if sc.faces.is_empty() {
             return None;
@@ -419,19 +429,9 @@ pub fn poly_region_volume(
                 .filter(|&(j, _)| j != k)
                 .map(|(_, &p)| p);
             clip_all(own.chain(others), &mut sc.buf);
-            if sc.buf.0.len() >= 3 {
-                sc.faces.push((sc.verts.len(), sc.buf.0.len(), n, false));
-                sc.verts.extend_from_slice(&sc.buf.0);
-            }
+            sc.keep(n, false);
         }
-        let o = sc.verts.iter().fold(Vec3::ZERO, |s, &v| s + v) / sc.verts.len() as f64;
-        let mut sums = Sums::default();
-        for &(at, len, n, own) in &sc.faces {
-            sc.rel.clear();
-            sc.rel.extend(sc.verts[at..at + len].iter().map(|&v| v - o));
-            sums.add(&sc.rel, n, own);
-        }
-        let c = sums.contact(o)?;
+        let c = sc.contact()?;
         let depth = sc.planes_b.first().map_or(0.0, |&(n, off)| {
             sc.verts.iter().fold(0.0f64, |d, &v| d.max(off - n.dot(v)))
         });
