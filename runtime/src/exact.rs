@@ -1000,13 +1000,19 @@ pub fn mesh_contacts(
     else {
         return;
     };
+    // The body in the mesh frame, and its periodic images where its bounding sphere crosses
+    // a periodic face of the box: a mesh that spans a periodic axis continues there, so a
+    // long body reaching across the face meets the mesh's other end. Edges and vertices on a
+    // periodic face are the cut, not the surface's, and do not count.
+    let r = sph.radius[s];
+    let shifts = periodic_shifts(pbox, x, r);
     if let (Surface::Poly(p), true) = (body.surf, props.volume) {
         mesh_volume_contacts(
             w,
             wall,
             (p, &body),
             (x, s),
-            hits,
+            (hits, &shifts),
             &mesh.0,
             (*rotation, *origin),
             sph,
@@ -1015,28 +1021,6 @@ pub fn mesh_contacts(
             out,
         );
         return;
-    }
-    // The body in the mesh frame, and its periodic images where its bounding sphere crosses
-    // a periodic face of the box: a mesh that spans a periodic axis continues there, so a
-    // long body reaching across the face meets the mesh's other end. Edges and vertices on a
-    // periodic face are the cut, not the surface's, and do not count.
-    let r = sph.radius[s];
-    let mut shifts = vec![Vec3::ZERO];
-    for ax in 0..3 {
-        if !pbox.periodic[ax] {
-            continue;
-        }
-        let (lo, hi, l) = (pbox.min.get(ax), pbox.max.get(ax), pbox.len.get(ax));
-        let mut step = Vec3::ZERO;
-        if x.get(ax) - r < lo {
-            step.set(ax, l);
-        } else if x.get(ax) + r > hi {
-            step.set(ax, -l);
-        } else {
-            continue;
-        }
-        let more: Vec<Vec3> = shifts.iter().map(|&o| o + step).collect();
-        shifts.extend(more);
     }
     let on_cut = |p: Vec3| {
         (0..3).any(|ax| {
@@ -1118,6 +1102,30 @@ pub fn mesh_contacts(
     }
 }
 
+/// The shifts that carry a body centred at `x`, of bounding radius `r`, to its periodic
+/// images across the faces of `pbox` its bounding sphere crosses (the zero shift, the body
+/// itself, first): up to eight, for a body at a corner of three periodic axes.
+fn periodic_shifts(pbox: &PeriodicBox, x: Vec3, r: f64) -> Vec<Vec3> {
+    let mut shifts = vec![Vec3::ZERO];
+    for ax in 0..3 {
+        if !pbox.periodic[ax] {
+            continue;
+        }
+        let (lo, hi, l) = (pbox.min.get(ax), pbox.max.get(ax), pbox.len.get(ax));
+        let mut step = Vec3::ZERO;
+        if x.get(ax) - r < lo {
+            step.set(ax, l);
+        } else if x.get(ax) + r > hi {
+            step.set(ax, -l);
+        } else {
+            continue;
+        }
+        let more: Vec<Vec3> = shifts.iter().map(|&o| o + step).collect();
+        shifts.extend(more);
+    }
+    shifts
+}
+
 /// A polyhedron under a law on the overlap volume against a mesh: one contact per flat
 /// patch, the volume it shares with the solid behind the patch's triangles. The solid behind
 /// the mesh is split among its triangles by wedges: behind a triangle's plane and, across
@@ -1130,15 +1138,20 @@ pub fn mesh_contacts(
 /// overlap is the deepest point of the shared parts behind their triangles. *Why
 /// not the tangent plane of each touched patch:* where a body straddles an edge between two
 /// patches, each patch's infinite plane cut the whole body, and a tessellated curve gave
-/// nearly twice the force there. Periodic images of the body are not looked for (as
-/// before).
+/// nearly twice the force there.
+///
+/// A mesh that spans a periodic axis continues across the face: the body's images
+/// (`shifts`, from [`periodic_shifts`]) meet the mesh's other end, and what they share is
+/// moved back to the body's own place and added to the patch it lies behind. At the mesh's
+/// ends on a periodic face the wedge planes are those of an open edge (along the normal):
+/// exact where the mesh continues flat across the face.
 #[allow(clippy::too_many_arguments)]
 fn mesh_volume_contacts(
     w: usize,
     wall: &WallState,
     (p, body): (&Polytope, &Body),
     (x, s): (Vec3, usize),
-    hits: &[WallHit],
+    (hits, shifts): (&[WallHit], &[Vec3]),
     mesh: &crate::mesh::TriMesh,
     (rotation, origin): (Quat, Vec3),
     sph: &Spheres,
@@ -1146,14 +1159,73 @@ fn mesh_volume_contacts(
     props: PairProps,
     out: &mut Vec<(WallHit, ContactGeom)>,
 ) {
-    let centre = rotation.rotate_inv(x - origin);
     let q = rotation.conj().compose(body.orientation);
     let mut tris = Vec::new();
-    mesh.candidates(centre, p.bounding_radius, &mut tris);
     // Per patch: volume, area vector, its moment, volume-weighted point, depth.
     let mut patches: Vec<(u32, f64, Vec3, Vec3, Vec3, f64)> = Vec::new();
     let mut region: Vec<(Vec3, f64)> = Vec::with_capacity(4);
-    for &t in &tris {
+    for &o in shifts {
+        let centre = rotation.rotate_inv(x + o - origin);
+        // From the image's place back to the body's, in the mesh frame.
+        let back = rotation.rotate_inv(-o);
+        mesh.candidates(centre, p.bounding_radius, &mut tris);
+        image_volumes(
+            (p, q, centre, back),
+            hits,
+            mesh,
+            rotation,
+            &tris,
+            &mut region,
+            &mut patches,
+        );
+    }
+    patches.sort_by_key(|e| e.0);
+    for (patch, volume, area, moment, weighted, depth) in patches {
+        let s2 = area.norm2();
+        if !(volume > 0.0 && s2 > 0.0) {
+            continue;
+        }
+        // The line of action of the summed area and moment, at its point nearest the
+        // volume-weighted mean of the triangles' points.
+        let g = weighted / volume;
+        let x0 = area.cross(moment) / s2;
+        let point = x0 + area * ((g - x0).dot(area) / s2);
+        let point_w = origin + rotation.rotate(point);
+        let normal = -rotation.rotate(area) / s2.sqrt();
+        let hit = WallHit {
+            overlap: depth,
+            normal,
+            sub: patch,
+        };
+        let g = wall_record(
+            (w, patch),
+            wall,
+            (s, x),
+            (depth, point_w, normal, body.cap),
+            (volume, s2.sqrt()),
+            body.size,
+            sph,
+            b,
+            props,
+        );
+        out.push((hit, g));
+    }
+}
+
+/// The shares of one image of a volume-law polyhedron (`p` turned by `q` into the mesh
+/// frame, centred at `centre` there, `back` the shift to the body's own place) in the
+/// wedges of the candidate triangles `tris`, added to `patches` (see
+/// [`mesh_volume_contacts`]).
+fn image_volumes(
+    (p, q, centre, back): (&Polytope, Quat, Vec3, Vec3),
+    hits: &[WallHit],
+    mesh: &crate::mesh::TriMesh,
+    rotation: Quat,
+    tris: &[u32],
+    region: &mut Vec<(Vec3, f64)>,
+    patches: &mut Vec<(u32, f64, Vec3, Vec3, Vec3, f64)>,
+) {
+    for &t in tris {
         let t = t as usize;
         let tri = mesh.triangles[t];
         let [va, vb, vc] = mesh.corners(t);
@@ -1210,7 +1282,7 @@ fn mesh_volume_contacts(
                 region.push((-bn, -bn.dot(pi)));
             }
         }
-        let Some((v, depth)) = overlap_volume::poly_region_volume(p, centre, q, &region) else {
+        let Some((v, depth)) = overlap_volume::poly_region_volume(p, centre, q, region) else {
             continue;
         };
         let entry = match patches.iter().position(|e| e.0 == patch) {
@@ -1223,40 +1295,12 @@ fn mesh_volume_contacts(
         };
         entry.1 += v.volume;
         entry.2 += v.area;
-        entry.3 += v.point.cross(v.area);
-        entry.4 += v.point * v.volume;
+        // The full moment of the share's area (its couple too): the shares' area vectors
+        // are not parallel, so their twists do not drop out of the sum.
+        let point = v.point + back;
+        entry.3 += point.cross(v.area) + v.couple;
+        entry.4 += point * v.volume;
         entry.5 = entry.5.max(depth);
-    }
-    patches.sort_by_key(|e| e.0);
-    for (patch, volume, area, moment, weighted, depth) in patches {
-        let s2 = area.norm2();
-        if !(volume > 0.0 && s2 > 0.0) {
-            continue;
-        }
-        // The line of action of the summed area and moment, at its point nearest the
-        // volume-weighted mean of the triangles' points.
-        let g = weighted / volume;
-        let x0 = area.cross(moment) / s2;
-        let point = x0 + area * ((g - x0).dot(area) / s2);
-        let point_w = origin + rotation.rotate(point);
-        let normal = -rotation.rotate(area) / s2.sqrt();
-        let hit = WallHit {
-            overlap: depth,
-            normal,
-            sub: patch,
-        };
-        let g = wall_record(
-            (w, patch),
-            wall,
-            (s, x),
-            (depth, point_w, normal, body.cap),
-            (volume, s2.sqrt()),
-            body.size,
-            sph,
-            b,
-            props,
-        );
-        out.push((hit, g));
     }
 }
 

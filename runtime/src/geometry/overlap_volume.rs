@@ -38,6 +38,10 @@ pub struct VolumeContact {
     pub area: Vec3,
     /// The point of the line of action nearest the intersection's centroid, m.
     pub point: Vec3,
+    /// The area's moment about `point` (∫ (x − point) × dS, m³): along `area`, the twist
+    /// that the line of action leaves out (zero for a planar cut). Shares of one contact
+    /// summed (the wedges behind a mesh) add it to their moments before the line is found.
+    pub couple: Vec3,
 }
 
 /// Clips the convex polygon `poly` (in order) to the half-space n · x ≤ off, into `out`.
@@ -116,6 +120,7 @@ impl Sums {
             volume: self.volume,
             area: self.area,
             point: o + x,
+            couple: self.torque - x.cross(self.area),
         })
     }
 }
@@ -316,6 +321,7 @@ fn poly_poly_in(
         volume: c.volume,
         area: qa.rotate(c.area),
         point: ca + qa.rotate(c.point),
+        couple: qa.rotate(c.couple),
     })
 }
 
@@ -359,6 +365,7 @@ pub fn poly_plane_volume(
         volume: c.volume,
         area: qa.rotate(c.area),
         point: ca + qa.rotate(c.point),
+        couple: qa.rotate(c.couple),
     })
 }
 
@@ -440,6 +447,7 @@ pub fn poly_region_volume(
                 volume: c.volume,
                 area: qa.rotate(c.area),
                 point: ca + qa.rotate(c.point),
+                couple: qa.rotate(c.couple),
             },
             depth,
         ))
@@ -768,6 +776,34 @@ mod tests {
         );
         // Beyond the region: nothing.
         assert!(poly_region_volume(&c, ca, q, &[(n, n.dot(ca) - 2.0)]).is_none());
+    }
+
+    /// A plane cut split in two by a second plane: the two shares add up to the whole cut
+    /// in volume, area vector and moment, once each share's couple is counted. The split's
+    /// faces are not parallel to the cut's area, so without the couples the moment is off
+    /// (asserted, so that the test can tell). Tolerances: round-off of sums of ~10 terms of
+    /// size 1 (1e-14).
+    #[test]
+    fn shares_of_a_cut_add_up_with_their_couples() {
+        let c = cube(0.5);
+        let q = Quat::from_axis_angle(Vec3::new(0.3, 0.4, 0.86), 0.7);
+        let q = Quat::new(q.w, q.x, q.y, q.z).normalized();
+        let ca = Vec3::new(0.1, -0.2, 0.3);
+        let n = Vec3::new(0.2, -0.3, 1.0) / Vec3::new(0.2, -0.3, 1.0).norm();
+        let p = ca - n * 0.25;
+        let whole = poly_plane_volume(&c, ca, q, p, n).expect("cut");
+        let m = Vec3::new(1.0, 0.3, 0.1) / Vec3::new(1.0, 0.3, 0.1).norm();
+        let off = m.dot(ca) + 0.05;
+        let (s1, _) = poly_region_volume(&c, ca, q, &[(n, n.dot(p)), (m, off)]).expect("one");
+        let (s2, _) = poly_region_volume(&c, ca, q, &[(n, n.dot(p)), (-m, -off)]).expect("two");
+        assert!((s1.volume + s2.volume - whole.volume).abs() < 1e-14);
+        assert!((s1.area + s2.area - whole.area).norm() < 1e-14);
+        assert!(whole.couple.norm() < 1e-14, "{whole:?}");
+        let moment = |v: &VolumeContact| v.point.cross(v.area) + v.couple;
+        let sum = moment(&s1) + moment(&s2);
+        assert!((sum - moment(&whole)).norm() < 1e-14, "{sum:?} {whole:?}");
+        let without = s1.point.cross(s1.area) + s2.point.cross(s2.area);
+        assert!((without - moment(&whole)).norm() > 1e-6, "{without:?}");
     }
 
     #[test]
