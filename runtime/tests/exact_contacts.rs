@@ -1129,7 +1129,11 @@ fn a_cube_at_a_periodic_corner_shares_with_the_floor_what_the_plane_takes() {
     use dem_runtime::geometry::overlap_volume::poly_plane_volume;
     use dem_runtime::reference::feng_volume;
     let (h, half, z0) = (1e-3, 0.01, -5e-3);
-    let turn = Quat::from_axis_angle(Vec3::new(0.3, -0.5, 0.8) / Vec3::new(0.3, -0.5, 0.8).norm(), 0.7).normalized();
+    let turn = Quat::from_axis_angle(
+        Vec3::new(0.3, -0.5, 0.8) / Vec3::new(0.3, -0.5, 0.8).norm(),
+        0.7,
+    )
+    .normalized();
     let mut sc = scene_of(vec![cube(h)], 5e6, half);
     sc.domain.periodic = [true, true, false];
     sc.domain.walls = None;
@@ -1185,5 +1189,8 @@ fn a_cube_at_a_periodic_corner_shares_with_the_floor_what_the_plane_takes() {
     let off = x + c[0].lever_a - want.point;
     assert!(off.x.abs() < 1e-9 * h && off.y.abs() < 1e-9 * h, "{off:?}");
     let lowest = corners.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
-    assert!(rel(c[0].overlap, z0 - lowest) < 1e-12, "{c:?} lowest {lowest}");
+    assert!(
+        rel(c[0].overlap, z0 - lowest) < 1e-12,
+        "{c:?} lowest {lowest}"
+    );
 }

@@ -27,9 +27,14 @@
 //! misses the overlap (tested at their middles: nothing changes inside one) are skipped,
 //! and in a drum so are the intervals whose corners all stay inside.
 //!
-//! *Cost:* a cube's corner in a drum is some 6 pieces; the drum of 80 cubes of
-//! `docs/performance.md` spends about 9 times as long in its walls phase as with the tangent
-//! plane the engine used before (which gave a flat face its whole area at first touch).
+//! *Cost:* a cube's corner in a drum is some 6 pieces, about 54 slices. Each excursion of
+//! a slice beyond the circle takes one sector (see [`slice`]), a drum skips the intervals
+//! that no edge with an end beyond its radius spans, and a pillar tests its pieces for the
+//! disc without a slice; the buffers are the thread's own. `examples/cylinder_volume_bench`
+//! and `docs/performance.md` (twenty-fifth session) give the figures: 5–8 µs a cube in a drum,
+//! 9–13 µs outside a pillar. The drum of 80 cubes spends about 6 times as long in its walls
+//! phase as with the tangent plane the engine used before (which gave a flat face its whole
+//! area at first touch).
 
 use super::numerics::{tanh_sinh_nodes, Node};
 use super::overlap_volume::{Sums, VolumeContact};
@@ -86,6 +91,47 @@ struct Slice {
     arc: [f64; 2],
 }
 
+/// A number in [0, 4) that grows with the angle of (x, y) from the x axis as `atan2` does
+/// (counter-clockwise), without its cost: the polygon's corners are sorted by it.
+fn pseudo_angle(x: f64, y: f64) -> f64 {
+    let p = y / (x.abs() + y.abs());
+    if x < 0.0 {
+        2.0 - p
+    } else if y < 0.0 {
+        4.0 + p
+    } else {
+        p
+    }
+}
+
+/// Whether the convex polygon `p` (counter-clockwise) and the open disc of squared radius
+/// `r2` about the origin are apart: the origin outside the polygon and every edge at least
+/// the radius from it. The test a pillar's piece takes at its middle (no square roots).
+fn misses_disc(p: &[[f64; 2]], r2: f64) -> bool {
+    let Some(&last) = p.last() else {
+        return true;
+    };
+    let mut a = last;
+    let mut holds = true;
+    for &b in p {
+        holds &= cross(a, b) >= 0.0;
+        let d = [b[0] - a[0], b[1] - a[1]];
+        let dd = d[0] * d[0] + d[1] * d[1];
+        // The edge's point nearest the origin.
+        let t = if dd > 0.0 {
+            (-(a[0] * d[0] + a[1] * d[1]) / dd).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let q = [a[0] + d[0] * t, a[1] + d[1] * t];
+        if q[0] * q[0] + q[1] * q[1] < r2 {
+            return false;
+        }
+        a = b;
+    }
+    !holds
+}
+
 fn cross(a: [f64; 2], b: [f64; 2]) -> f64 {
     a[0] * b[1] - a[1] * b[0]
 }
@@ -98,9 +144,27 @@ fn cross(a: [f64; 2], b: [f64; 2]) -> f64 {
 /// outside the disc). The part within sums the triangles and sectors; the part outside only
 /// the triangles less sectors beyond the circle, so an edge inside the disc (both ends
 /// inside: the disc is convex) adds nothing and costs two products.
+///
+/// The sectors of consecutive parts beyond the circle (an excursion: from where the boundary
+/// leaves the disc, by the corners outside, to where it comes back) add up to the one sector
+/// between the excursion's ends, so each excursion takes one sector (one `atan2`, two square
+/// roots) instead of one per edge. *Why it holds:* a convex polygon that does not hold the
+/// origin lies within an angle below π seen from it, so the angle from one end to the other
+/// is the one `atan2` gives. A polygon that holds the origin (or has it on an edge) takes a
+/// sector per part, as each part's angle is below π.
 fn slice(p: &[[f64; 2]], r: f64, within: bool) -> Slice {
     let mut s = Slice::default();
+    let n = p.len();
+    if n < 3 {
+        return s;
+    }
     let r2 = r * r;
+    let mut prev = p[n - 1];
+    let holds_origin = p.iter().all(|&b| {
+        let c = cross(prev, b) >= 0.0;
+        prev = b;
+        c
+    });
     // The signed triangle (origin, a, b), added with the sign `k`.
     let tri = |s: &mut Slice, a: [f64; 2], b: [f64; 2], k: f64| {
         let t = 0.5 * cross(a, b) * k;
@@ -109,7 +173,7 @@ fn slice(p: &[[f64; 2]], r: f64, within: bool) -> Slice {
         s.moment[1] += (a[1] + b[1]) / 3.0 * t;
     };
     // The signed sector of the circle from the direction of `a` to that of `b` (their angle
-    // below π: the segment between them lies outside the disc), added with the sign `k`,
+    // below π: the boundary between them lies outside the disc), added with the sign `k`,
     // and its arc ∫ (cos θ, sin θ) R dθ = R J(ub − ua), J(x, y) = (y, −x).
     let sector = |s: &mut Slice, a: [f64; 2], b: [f64; 2], k: f64| {
         let (la, lb) = (
@@ -129,20 +193,41 @@ fn slice(p: &[[f64; 2]], r: f64, within: bool) -> Slice {
         s.arc[0] += arc[0];
         s.arc[1] += arc[1];
     };
-    // A part of an edge beyond the circle.
-    let beyond = |s: &mut Slice, a: [f64; 2], b: [f64; 2]| {
-        if within {
-            sector(s, a, b, 1.0);
-        } else {
+    let k_sector = if within { 1.0 } else { -1.0 };
+    // The excursion under way: where it left the disc (or the walk's first corner).
+    let mut open: Option<[f64; 2]> = None;
+    // A part of an edge beyond the circle, from `a` to `b`; `ends` if the boundary comes
+    // back into the disc at `b`.
+    let beyond = |s: &mut Slice, open: &mut Option<[f64; 2]>, a: [f64; 2], b: [f64; 2], ends| {
+        if !within {
             tri(s, a, b, 1.0);
-            sector(s, a, b, -1.0);
+        }
+        if holds_origin {
+            sector(s, a, b, k_sector);
+            return;
+        }
+        let from = *open.get_or_insert(a);
+        if ends {
+            sector(s, from, b, k_sector);
+            *open = None;
         }
     };
-    let n = p.len();
-    for k in 0..n {
-        let (a, b) = (p[k], p[(k + 1) % n]);
+    // An excursion that ended exactly at a corner on the circle (only through rounding: a
+    // part beyond ends inside the disc at a crossing).
+    let close_at = |s: &mut Slice, open: &mut Option<[f64; 2]>, a: [f64; 2]| {
+        if let Some(from) = open.take() {
+            if !holds_origin {
+                sector(s, from, a, k_sector);
+            }
+        }
+    };
+    let mut a = p[n - 1];
+    for &b in p {
         let c = a[0] * a[0] + a[1] * a[1] - r2;
-        if !within && c <= 0.0 && b[0] * b[0] + b[1] * b[1] <= r2 {
+        let cb = b[0] * b[0] + b[1] * b[1] - r2;
+        if !within && c <= 0.0 && cb <= 0.0 {
+            close_at(&mut s, &mut open, a);
+            a = b;
             continue;
         }
         let d = [b[0] - a[0], b[1] - a[1]];
@@ -151,13 +236,15 @@ fn slice(p: &[[f64; 2]], r: f64, within: bool) -> Slice {
         let disc = ad * ad - dd * c;
         if dd <= 0.0 || disc <= 0.0 {
             // The edge's line misses the open disc: all of it beyond.
-            beyond(&mut s, a, b);
+            beyond(&mut s, &mut open, a, b, false);
+            a = b;
             continue;
         }
         let q = disc.sqrt();
         let (lo, hi) = (((-ad - q) / dd).max(0.0), ((-ad + q) / dd).min(1.0));
         if lo >= hi {
-            beyond(&mut s, a, b);
+            beyond(&mut s, &mut open, a, b, false);
+            a = b;
             continue;
         }
         let at = |t: f64| [a[0] + d[0] * t, a[1] + d[1] * t];
@@ -166,14 +253,21 @@ fn slice(p: &[[f64; 2]], r: f64, within: bool) -> Slice {
             if hi < 1.0 { at(hi) } else { b },
         );
         if lo > 0.0 {
-            beyond(&mut s, a, pl);
+            beyond(&mut s, &mut open, a, pl, true);
+        } else {
+            close_at(&mut s, &mut open, a);
         }
         if within {
             tri(&mut s, pl, ph, 1.0);
         }
         if hi < 1.0 {
-            beyond(&mut s, ph, b);
+            beyond(&mut s, &mut open, ph, b, false);
         }
+        a = b;
+    }
+    // The walk began inside an excursion: its first part, to where the walk closed.
+    if let Some(from) = open {
+        sector(&mut s, from, p[n - 1], k_sector);
     }
     s
 }
@@ -193,16 +287,61 @@ pub fn poly_cylinder_volume(
     by_slices(a, ca, qa, cylinder, inside, false)
 }
 
+/// Reused buffers of one thread's [`by_slices`] (no allocation per contact).
+#[derive(Default)]
+struct Scratch {
+    /// The body's vertices: height along the axis and coordinates across it.
+    local: Vec<(f64, [f64; 2])>,
+    heights: Vec<f64>,
+    /// The body's face planes, turned into the world frame.
+    planes: Vec<(Vec3, f64)>,
+    tangents: Vec<f64>,
+    branch: Vec<f64>,
+    tracks: Vec<Track>,
+    order: Vec<(f64, Track)>,
+    cuts: Vec<(f64, bool)>,
+    poly: Vec<[f64; 2]>,
+    pts: Vec<[f64; 2]>,
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
+}
+
 /// [`poly_cylinder_volume`], with tanh-sinh on every piece when `reference` (the tests'
 /// check of the Gauss–Legendre pieces).
 fn by_slices(
     a: &Polytope,
     ca: Vec3,
     qa: Quat,
+    cylinder: (Vec3, Vec3, f64),
+    inside: bool,
+    reference: bool,
+) -> Option<VolumeContact> {
+    SCRATCH.with_borrow_mut(|sc| by_slices_in(sc, a, (ca, qa), cylinder, inside, reference))
+}
+
+/// [`by_slices`] with the buffers of `sc`.
+fn by_slices_in(
+    sc: &mut Scratch,
+    a: &Polytope,
+    (ca, qa): (Vec3, Quat),
     (center, axis, radius): (Vec3, Vec3, f64),
     inside: bool,
     reference: bool,
 ) -> Option<VolumeContact> {
+    let Scratch {
+        local,
+        heights,
+        planes,
+        tangents,
+        branch,
+        tracks,
+        order,
+        cuts,
+        poly,
+        pts,
+    } = sc;
     let ax = axis / axis.norm();
     let t = if ax.x.abs() < 0.9 {
         Vec3::new(1.0, 0.0, 0.0)
@@ -217,29 +356,31 @@ fn by_slices(
     // Heights from the point of the axis level with the body's centre (so that they are of
     // the body's size), coordinates across the axis from the axis.
     let o = center + ax * (ca - center).dot(ax);
-    let local: Vec<(f64, [f64; 2])> = a
-        .vertices
-        .iter()
-        .map(|v| {
-            let w = ca + qa.rotate(*v) - o;
-            (w.dot(ax), [w.dot(e1), w.dot(e2)])
-        })
-        .collect();
-    let mut heights: Vec<f64> = local.iter().map(|l| l.0).collect();
+    local.clear();
+    local.extend(a.vertices.iter().map(|v| {
+        let w = ca + qa.rotate(*v) - o;
+        (w.dot(ax), [w.dot(e1), w.dot(e2)])
+    }));
+    let r2 = radius * radius;
+    let beyond = |p: [f64; 2]| p[0] * p[0] + p[1] * p[1] > r2;
+    // In a drum, a body with every vertex inside the radius is inside (the disc is convex).
+    if inside && !local.iter().any(|l| beyond(l.1)) {
+        return None;
+    }
+    heights.clear();
+    heights.extend(local.iter().map(|l| l.0));
     heights.sort_by(f64::total_cmp);
     heights.dedup();
     // Each face's line through a slice is n_u u + n_v v = off − n_h h, at distance
     // |off − n_h h| / |(n_u, n_v)| from the axis: it touches the circle at two heights, an
     // event of the slices only where the point of contact lies on the face (within the
     // body's other face planes).
-    let planes: Vec<(Vec3, f64)> = a
-        .faces
-        .iter()
-        .map(|f| (qa.rotate(f.normal), f.offset))
-        .collect();
+    planes.clear();
+    planes.extend(a.faces.iter().map(|f| (qa.rotate(f.normal), f.offset)));
     let tol = 1e-9 * a.bounding_radius;
-    let (mut tangents, mut branch): (Vec<f64>, Vec<f64>) = (Vec::new(), Vec::new());
-    for &(n, offset) in &planes {
+    tangents.clear();
+    branch.clear();
+    for &(n, offset) in planes.iter() {
         let off = offset + n.dot(ca - o);
         let (nu, nv, nh) = (n.dot(e1), n.dot(e2), n.dot(ax));
         let across = nu.hypot(nv);
@@ -257,11 +398,9 @@ fn by_slices(
         }
     }
     let nodes = nodes();
-    let mut tracks: Vec<Track> = Vec::new();
-    let mut order: Vec<(f64, Track)> = Vec::new();
-    // Heights, and whether a face's line touches the circle there.
-    let mut cuts: Vec<(f64, bool)> = Vec::new();
-    let mut poly: Vec<[f64; 2]> = Vec::new();
+    // (tracks, order, cuts: the corners of an interval, in their order around the polygon,
+    // and the heights where its slices stop being analytic, with whether a face's line
+    // touches the circle there; poly, pts: one slice's polygon.)
     // ∫ dh of: area, moment across (2), area × h, arcs (2), arcs × h (2).
     let mut sum = [0.0f64; 8];
     for win in heights.windows(2) {
@@ -273,10 +412,13 @@ fn by_slices(
         // it at the middle (the order holds inside: the polygon stays convex, its corners
         // the same edges).
         tracks.clear();
+        // In a drum, only an edge with an end beyond the radius reaches beyond it.
+        let mut reaches = !inside;
         for e in &a.edges {
             let (pa, pb) = (local[e.a as usize], local[e.b as usize]);
             let (lo, hi) = if pa.0 <= pb.0 { (pa, pb) } else { (pb, pa) };
             if lo.0 <= h0 && hi.0 >= h1 {
+                reaches |= beyond(pa.1) || beyond(pb.1);
                 let s = hi.0 - lo.0;
                 let dp = [(hi.1[0] - lo.1[0]) / s, (hi.1[1] - lo.1[1]) / s];
                 tracks.push(Track {
@@ -285,7 +427,7 @@ fn by_slices(
                 });
             }
         }
-        if tracks.len() < 3 {
+        if tracks.len() < 3 || !reaches {
             continue;
         }
         // In a drum, an interval whose corners are all inside at both ends is inside
@@ -303,7 +445,8 @@ fn by_slices(
             }
         }
         let mid = 0.5 * (h0 + h1);
-        let pts: Vec<[f64; 2]> = tracks.iter().map(|t| t.at(mid)).collect();
+        pts.clear();
+        pts.extend(tracks.iter().map(|t| t.at(mid)));
         let c = pts
             .iter()
             .fold([0.0, 0.0], |s, p| [s[0] + p[0], s[1] + p[1]]);
@@ -312,8 +455,8 @@ fn by_slices(
         order.extend(
             tracks
                 .iter()
-                .zip(&pts)
-                .map(|(t, p)| ((p[1] - c[1]).atan2(p[0] - c[0]), *t)),
+                .zip(pts.iter())
+                .map(|(t, p)| (pseudo_angle(p[0] - c[0], p[1] - c[1]), *t)),
         );
         order.sort_by(|x, y| x.0.total_cmp(&y.0));
         // Where the slice's quantities are not analytic: a corner on the circle, a face's
@@ -321,7 +464,7 @@ fn by_slices(
         cuts.clear();
         cuts.push((h0, false));
         cuts.push((h1, false));
-        for (_, t) in &order {
+        for (_, t) in order.iter() {
             let (qa2, qb, qc) = (
                 t.dp[0] * t.dp[0] + t.dp[1] * t.dp[1],
                 t.p0[0] * t.dp[0] + t.p0[1] * t.dp[1],
@@ -366,14 +509,15 @@ fn by_slices(
                     p[0] * p[0] + p[1] * p[1] <= r2
                 })
             } else {
-                let m = at(hm, &mut poly);
-                m.area <= 0.0 && m.arc == [0.0, 0.0]
+                poly.clear();
+                poly.extend(order.iter().map(|(_, t)| t.at(hm)));
+                misses_disc(poly, radius * radius)
             };
             if empty {
                 continue;
             }
             let mut add = |h: f64, k: f64| {
-                let s = at(h, &mut poly);
+                let s = at(h, poly);
                 sum[0] += k * s.area;
                 sum[1] += k * s.moment[0];
                 sum[2] += k * s.moment[1];
@@ -568,5 +712,138 @@ mod tests {
         let mx = 0.5 * (2.0 * w * (r * r - x0 * x0) - 2.0 * w * w * w / 3.0);
         assert!((within.moment[0] - mx).abs() < 1e-15, "{within:?}");
         assert!(within.moment[1].abs() < 1e-15);
+    }
+
+    /// The convex polygon `p` clipped to the half-plane n · x ≤ off (Sutherland–Hodgman).
+    fn clip_half(p: &[[f64; 2]], n: [f64; 2], off: f64) -> Vec<[f64; 2]> {
+        let mut out = Vec::new();
+        for k in 0..p.len() {
+            let (a, b) = (p[k], p[(k + 1) % p.len()]);
+            let (da, db) = (
+                n[0] * a[0] + n[1] * a[1] - off,
+                n[0] * b[0] + n[1] * b[1] - off,
+            );
+            if da <= 0.0 {
+                out.push(a);
+            }
+            if (da < 0.0) != (db < 0.0) && da != db {
+                let t = da / (da - db);
+                out.push([a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t]);
+            }
+        }
+        out
+    }
+
+    /// Random convex polygons against the unit circle, among them polygons inside it,
+    /// outside it, across it, holding its centre, and a corner on it: [`slice`]'s area and
+    /// moment within the disc against the polygon clipped by a circumscribed regular
+    /// 2¹³-gon (the same in the limit; its excess area over the disc, N tan(π/N) − π ≈
+    /// π³/(3N²), is 1.5e-7, so 4e-7), the circle's arcs inside the polygon against the
+    /// clipped polygon's edges on the 2¹³-gon (2e-6: where the polygon crosses the circle, the
+    /// partial edge's normal is off by up to π/N over a length up to 2π/N, 3e-7 an end), and the part outside as the polygon less the part within (1e-13).
+    #[test]
+    fn slices_agree_with_a_fine_polygon_of_the_circle() {
+        let mut rng = crate::rng::Rng::new(23);
+        let n_gon = 1 << 13;
+        // Circumscribed: its edges' lines at distance 1 from the centre.
+        let planes: Vec<[f64; 2]> = (0..n_gon)
+            .map(|k| {
+                let t = std::f64::consts::TAU * k as f64 / n_gon as f64;
+                [t.cos(), t.sin()]
+            })
+            .collect();
+        for case in 0..240 {
+            // A convex polygon: points on an ellipse of random size, centre and tilt.
+            let m = 3 + case % 6;
+            let (ax, by) = (rng.uniform(0.1, 1.5), rng.uniform(0.1, 1.5));
+            let c = match case % 4 {
+                0 => [rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3)],
+                _ => {
+                    let (t, d) = (rng.uniform(0.0, 6.3), rng.uniform(0.5, 2.5));
+                    [d * t.cos(), d * t.sin()]
+                }
+            };
+            let tilt = rng.uniform(0.0, 3.2);
+            let mut angles: Vec<f64> = (0..m)
+                .map(|_| rng.uniform(0.0, std::f64::consts::TAU))
+                .collect();
+            angles.sort_by(f64::total_cmp);
+            let mut p: Vec<[f64; 2]> = angles
+                .iter()
+                .map(|&t| {
+                    let (x, y) = (ax * t.cos(), by * t.sin());
+                    let (ct, st) = (tilt.cos(), tilt.sin());
+                    [c[0] + ct * x - st * y, c[1] + st * x + ct * y]
+                })
+                .collect();
+            if case % 7 == 3 {
+                // A corner on the circle.
+                let l = (p[0][0] * p[0][0] + p[0][1] * p[0][1]).sqrt();
+                p[0] = [p[0][0] / l, p[0][1] / l];
+                let mut prev = p[m - 1];
+                let convex = (0..m).all(|k| {
+                    let (a, b) = (prev, p[k]);
+                    let nb = p[(k + 1) % m];
+                    prev = b;
+                    cross([b[0] - a[0], b[1] - a[1]], [nb[0] - b[0], nb[1] - b[1]]) > 0.0
+                });
+                if !convex {
+                    continue;
+                }
+            }
+            let mut clipped = p.clone();
+            for &nk in &planes {
+                clipped = clip_half(&clipped, nk, 1.0);
+                if clipped.len() < 3 {
+                    clipped.clear();
+                    break;
+                }
+            }
+            let (mut area, mut mom, mut arc) = (0.0, [0.0; 2], [0.0; 2]);
+            for k in 0..clipped.len() {
+                let (a, b) = (clipped[k], clipped[(k + 1) % clipped.len()]);
+                let t = 0.5 * cross(a, b);
+                area += t;
+                mom[0] += (a[0] + b[0]) / 3.0 * t;
+                mom[1] += (a[1] + b[1]) / 3.0 * t;
+                // An edge on the 2¹³-gon: its outward normal times its length.
+                let mid = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
+                if (mid[0] * mid[0] + mid[1] * mid[1]).sqrt() > 1.0 - 1e-6 {
+                    arc[0] += b[1] - a[1];
+                    arc[1] += -(b[0] - a[0]);
+                }
+            }
+            let within = slice(&p, 1.0, true);
+            let outside = slice(&p, 1.0, false);
+            let tol = 4e-7;
+            assert!(
+                (within.area - area).abs() < tol,
+                "{case}: {within:?} {area}"
+            );
+            assert!(
+                (within.moment[0] - mom[0]).abs() < tol && (within.moment[1] - mom[1]).abs() < tol,
+                "{case}: {within:?} {mom:?}"
+            );
+            assert!(
+                (within.arc[0] - arc[0]).abs() < 2e-6 && (within.arc[1] - arc[1]).abs() < 2e-6,
+                "{case}: {within:?} {arc:?}"
+            );
+            let (mut total, mut tm) = (0.0, [0.0; 2]);
+            for k in 0..m {
+                let (a, b) = (p[k], p[(k + 1) % m]);
+                let t = 0.5 * cross(a, b);
+                total += t;
+                tm[0] += (a[0] + b[0]) / 3.0 * t;
+                tm[1] += (a[1] + b[1]) / 3.0 * t;
+            }
+            assert!(
+                (outside.area - (total - within.area)).abs() < 1e-13,
+                "{case}"
+            );
+            assert!((outside.moment[0] - (tm[0] - within.moment[0])).abs() < 1e-13);
+            assert!((outside.moment[1] - (tm[1] - within.moment[1])).abs() < 1e-13);
+            assert!((outside.arc[0] - within.arc[0]).abs() < 1e-13, "{case}");
+            assert!((outside.arc[1] - within.arc[1]).abs() < 1e-13, "{case}");
+        }
     }
 }
