@@ -94,6 +94,10 @@ struct Slice {
 /// A number in [0, 4) that grows with the angle of (x, y) from the x axis as `atan2` does
 /// (counter-clockwise), without its cost: the polygon's corners are sorted by it.
 fn pseudo_angle(x: f64, y: f64) -> f64 {
+    if x == 0.0 && y == 0.0 {
+        // As atan2(0, 0); no NaN into the sort.
+        return 0.0;
+    }
     let p = y / (x.abs() + y.abs());
     if x < 0.0 {
         2.0 - p
