@@ -699,14 +699,19 @@ mod tests {
     /// less the part beyond the second; a wedge of two planes through an edge of a cube's
     /// face is what the convex polyhedron of that wedge shares with it (`poly_poly_volume`):
     /// three independent routes, to 1e-14.
-    #[test]
-    fn a_region_of_planes_shares_what_the_other_kernels_say() {
-        let c = cube(0.5);
+    /// A unit cube turned about a skew axis, its centre, and a tilted plane (unit normal and
+    /// a point) a quarter of the side below the centre: the cut of the region tests.
+    fn tilted_cube_and_plane() -> (Polytope, Quat, Vec3, Vec3, Vec3) {
         let q = Quat::from_axis_angle(Vec3::new(0.3, 0.4, 0.86), 0.7);
         let q = Quat::new(q.w, q.x, q.y, q.z).normalized();
         let ca = Vec3::new(0.1, -0.2, 0.3);
         let n = Vec3::new(0.2, -0.3, 1.0) / Vec3::new(0.2, -0.3, 1.0).norm();
-        let p = ca - n * 0.25;
+        (cube(0.5), q, ca, n, ca - n * 0.25)
+    }
+
+    #[test]
+    fn a_region_of_planes_shares_what_the_other_kernels_say() {
+        let (c, q, ca, n, p) = tilted_cube_and_plane();
         // The plane's region is below it: n · x ≤ n · p.
         let (one, depth) = poly_region_volume(&c, ca, q, &[(n, n.dot(p))]).expect("cut");
         // The deepest vertex below the plane: the cube's lowest corner.
@@ -785,12 +790,7 @@ mod tests {
     /// size 1 (1e-14).
     #[test]
     fn shares_of_a_cut_add_up_with_their_couples() {
-        let c = cube(0.5);
-        let q = Quat::from_axis_angle(Vec3::new(0.3, 0.4, 0.86), 0.7);
-        let q = Quat::new(q.w, q.x, q.y, q.z).normalized();
-        let ca = Vec3::new(0.1, -0.2, 0.3);
-        let n = Vec3::new(0.2, -0.3, 1.0) / Vec3::new(0.2, -0.3, 1.0).norm();
-        let p = ca - n * 0.25;
+        let (c, q, ca, n, p) = tilted_cube_and_plane();
         let whole = poly_plane_volume(&c, ca, q, p, n).expect("cut");
         let m = Vec3::new(1.0, 0.3, 0.1) / Vec3::new(1.0, 0.3, 0.1).norm();
         let off = m.dot(ca) + 0.05;
