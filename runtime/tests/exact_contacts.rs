@@ -1117,27 +1117,25 @@ fn a_cube_over_a_mesh_rim_counts_only_the_part_over_the_mesh() {
     );
 }
 
-/// A cube under a law on the overlap volume at a corner of a box periodic in x and y, over a
-/// mesh floor that spans the box: the floor continues across both faces, so the cube shares
-/// with it what it shares with the infinite plane of the floor (`poly_plane_volume`, a
-/// kernel of its own: volume to 1e-12, line of action to 1e-9 of the cube's size), though
-/// three of its four parts lie beyond the faces. One contact, along the floor's normal, its
-/// overlap the depth of the lowest corner. Without the body's periodic images the parts
-/// beyond the faces went uncounted.
+/// Cubes under a law on the overlap volume near the faces and corners of a box periodic in x
+/// and y, over a mesh floor that spans the box: the floor continues across the faces, so a
+/// cube shares with it what it shares with the infinite plane of the floor
+/// (`poly_plane_volume`, a kernel of its own: volume to 1e-12, or 1e-15 of the cube's volume
+/// for a sliver, line of action to 1e-9 of the cube's size), though parts of it lie beyond
+/// the faces. One contact, along the floor's
+/// normal, its overlap the depth of the lowest corner. First a cube at a corner with parts
+/// beyond both faces (asserted), then 60 random orientations and places within 1.5 half-sides
+/// of a face. Without the body's periodic images the parts beyond the faces went uncounted
+/// (the corner cube's volume came out at 35 % of the plane's).
 #[test]
-fn a_cube_at_a_periodic_corner_shares_with_the_floor_what_the_plane_takes() {
+fn cubes_at_periodic_faces_share_with_the_floor_what_the_plane_takes() {
     use dem_runtime::geometry::overlap_volume::poly_plane_volume;
     use dem_runtime::reference::feng_volume;
+    use dem_runtime::rng::Rng;
     let (h, half, z0) = (1e-3, 0.01, -5e-3);
-    let turn = Quat::from_axis_angle(
-        Vec3::new(0.3, -0.5, 0.8) / Vec3::new(0.3, -0.5, 0.8).norm(),
-        0.7,
-    )
-    .normalized();
     let mut sc = scene_of(vec![cube(h)], 5e6, half);
     sc.domain.periodic = [true, true, false];
     sc.domain.walls = None;
-    sc.groups[0].orientation = OrientationInit::Fixed([turn.w, turn.x, turn.y, turn.z]);
     sc.walls.push(mesh_wall(
         "periodic-corner",
         &[
@@ -1152,45 +1150,86 @@ fn a_cube_at_a_periodic_corner_shares_with_the_floor_what_the_plane_takes() {
         std::path::Path::new("."),
     )
     .expect("simulation");
-    sim.set_particle_state(
-        0,
+    let axis = Vec3::new(0.3, -0.5, 0.8);
+    let mut configs = vec![(
         Vec3::new(half - 0.1 * h, half - 0.2 * h, z0 + 0.5 * h),
-        Vec3::ZERO,
-        Vec3::ZERO,
-    )
-    .expect("state");
-    sim.step().expect("step");
-    let (x, q) = (sim.particles().pos[0], sim.particles().quat[0]);
-    let c = sim.contacts();
-    assert_eq!(c.len(), 1, "{c:?}");
+        Quat::from_axis_angle(axis / axis.norm(), 0.7).normalized(),
+    )];
+    let mut rng = Rng::new(41);
+    for _ in 0..60 {
+        let q = Quat::from_rotation_vector(Vec3::new(
+            rng.uniform(-3.0, 3.0),
+            rng.uniform(-3.0, 3.0),
+            rng.uniform(-3.0, 3.0),
+        ));
+        let near = |rng: &mut Rng| {
+            let side = if rng.uniform(0.0, 1.0) < 0.5 {
+                -1.0
+            } else {
+                1.0
+            };
+            side * (half - rng.uniform(0.0, 1.5) * h)
+        };
+        let x = Vec3::new(
+            near(&mut rng),
+            near(&mut rng),
+            z0 + rng.uniform(1.0, 1.7) * h,
+        );
+        configs.push((x, q));
+    }
     let up = Vec3::new(0.0, 0.0, 1.0);
-    let want = poly_plane_volume(&cube_polytope(h), x, q, Vec3::new(0.0, 0.0, z0), up)
-        .expect("the cube reaches below the floor");
-    // The cut reaches across both faces: at least one corner below the floor on each side.
-    let corners: Vec<Vec3> = (0..8)
-        .map(|k| {
-            let s = |b: usize| if k >> b & 1 == 1 { h } else { -h };
-            x + q.rotate(Vec3::new(s(0), s(1), s(2)))
-        })
-        .collect();
-    let below: Vec<&Vec3> = corners.iter().filter(|p| p.z < z0).collect();
+    let mut counted = 0;
+    for (k, &(x0, q0)) in configs.iter().enumerate() {
+        sim.set_particle_state(0, x0, Vec3::ZERO, Vec3::ZERO)
+            .expect("state");
+        sim.set_particle_orientation(0, q0).expect("orientation");
+        sim.step().expect("step");
+        let (x, q) = (sim.particles().pos[0], sim.particles().quat[0]);
+        let c = sim.contacts();
+        let corners: Vec<Vec3> = (0..8)
+            .map(|k| {
+                let s = |b: usize| if k >> b & 1 == 1 { h } else { -h };
+                x + q.rotate(Vec3::new(s(0), s(1), s(2)))
+            })
+            .collect();
+        let Some(want) = poly_plane_volume(&cube_polytope(h), x, q, Vec3::new(0.0, 0.0, z0), up)
+        else {
+            assert!(c.is_empty(), "{k}: {c:?}");
+            continue;
+        };
+        if k == 0 {
+            // The cut reaches across both faces: corners below the floor beyond each.
+            let below: Vec<&Vec3> = corners.iter().filter(|p| p.z < z0).collect();
+            assert!(
+                below.iter().any(|p| p.x > half) && below.iter().any(|p| p.y > half),
+                "{below:?}"
+            );
+        }
+        assert_eq!(c.len(), 1, "{k}: {c:?}");
+        // (With a floor at the rounding of the body's own sums, for the slivers.)
+        let cube_volume = 8.0 * h * h * h;
+        assert!(
+            (c[0].overlap_volume - want.volume).abs() < 1e-12 * want.volume + 1e-15 * cube_volume,
+            "{k}: {} against {}",
+            c[0].overlap_volume,
+            want.volume
+        );
+        assert!((c[0].normal - up).norm() < 1e-12, "{k}: {:?}", c[0].normal);
+        // The contact point, from the particle centre (one sphere, no offset).
+        let off = x + c[0].lever_a - want.point;
+        assert!(
+            off.x.abs() < 1e-9 * h && off.y.abs() < 1e-9 * h,
+            "{k}: {off:?}"
+        );
+        let lowest = corners.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+        assert!(
+            (c[0].overlap - (z0 - lowest)).abs() < 1e-12 * (z0 - lowest) + 1e-15 * h,
+            "{k}: {c:?} lowest {lowest}"
+        );
+        counted += 1;
+    }
     assert!(
-        below.iter().any(|p| p.x > half) && below.iter().any(|p| p.y > half),
-        "{below:?}"
-    );
-    assert!(
-        rel(c[0].overlap_volume, want.volume) < 1e-12,
-        "{} against {}",
-        c[0].overlap_volume,
-        want.volume
-    );
-    assert!((c[0].normal - up).norm() < 1e-12, "{:?}", c[0].normal);
-    // The contact point, from the particle centre (one sphere, no offset).
-    let off = x + c[0].lever_a - want.point;
-    assert!(off.x.abs() < 1e-9 * h && off.y.abs() < 1e-9 * h, "{off:?}");
-    let lowest = corners.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
-    assert!(
-        rel(c[0].overlap, z0 - lowest) < 1e-12,
-        "{c:?} lowest {lowest}"
+        counted > 40,
+        "{counted} of the placements touched the floor"
     );
 }
