@@ -3,13 +3,14 @@
 //! `docs/performance.md` (half-side 0.9 mm) inside a drum of radius 20 mm, at random
 //! orientations and places around the axis, each pushed out until its farthest vertex is a
 //! given depth past the radius (1 % and 10 % of the half-side), timed over many calls. With
-//! `-- pillar`, the same cubes outside a pillar of radius 5 mm. Prints the time per call and
+//! `-- pillar`, the same cubes outside a pillar of radius 5 mm; with `-- ico`, the
+//! icosahedra of `cases/settle_polyhedra.dem` (circumradius 1.18 mm) instead of cubes. Prints the time per call and
 //! the sum of the volumes and area vectors (a change that keeps the arithmetic keeps them).
 //!
-//! `cargo run --release --example cylinder_volume_bench [-- pillar]`
+//! `cargo run --release --example cylinder_volume_bench [-- pillar] [ico]`
 
 use dem_runtime::geometry::cylinder_volume::poly_cylinder_volume;
-use dem_runtime::geometry::polyhedron::ConvexPolyhedron;
+use dem_runtime::geometry::polyhedron::{icosahedron_vertices, ConvexPolyhedron};
 use dem_runtime::geometry::polytope::Polytope;
 use dem_runtime::math::{Quat, Vec3};
 use dem_runtime::rng::Rng;
@@ -17,12 +18,16 @@ use std::time::Instant;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let h = 0.9e-3;
-    let pts: Vec<Vec3> = (0..8)
-        .map(|k| {
-            let s = |b: usize| if k >> b & 1 == 1 { h } else { -h };
-            Vec3::new(s(0), s(1), s(2))
-        })
-        .collect();
+    let pts: Vec<Vec3> = if std::env::args().any(|a| a == "ico") {
+        icosahedron_vertices(0.62155e-3)
+    } else {
+        (0..8)
+            .map(|k| {
+                let s = |b: usize| if k >> b & 1 == 1 { h } else { -h };
+                Vec3::new(s(0), s(1), s(2))
+            })
+            .collect()
+    };
     let hull = ConvexPolyhedron::from_points(&pts)?;
     let cube = Polytope::from_hull(&hull, hull.centroid(), Quat::IDENTITY)?;
     let pillar = std::env::args().any(|a| a == "pillar");

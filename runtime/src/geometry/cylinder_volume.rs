@@ -395,7 +395,9 @@ fn by_slices_in(
                 let k = (off - nh * h) / (across * across);
                 let x = o + ax * h + e1 * (k * nu) + e2 * (k * nv);
                 branch.push(h);
-                if planes.iter().all(|&(m, d)| m.dot(x - ca) <= d + tol) {
+                // A tangency beyond the body's heights is on no face (and cuts no piece).
+                let within = h >= heights[0] && h <= heights[heights.len() - 1];
+                if within && planes.iter().all(|&(m, d)| m.dot(x - ca) <= d + tol) {
                     tangents.push(h);
                 }
             }
