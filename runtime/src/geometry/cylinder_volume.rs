@@ -74,6 +74,8 @@ const GAUSS8: [(f64, f64); 8] = [
 struct Track {
     p0: [f64; 2],
     dp: [f64; 2],
+    /// The body's two faces along the edge (bits of a mask, all for more than 64 faces).
+    faces: u64,
 }
 
 impl Track {
@@ -89,6 +91,16 @@ struct Slice {
     area: f64,
     moment: [f64; 2],
     arc: [f64; 2],
+}
+
+/// The bit of face `f` in a mask of faces: all bits past the 64th face, so that a mask
+/// then only over-counts.
+fn face_bit(f: u32) -> u64 {
+    if f < 64 {
+        1 << f
+    } else {
+        u64::MAX
+    }
 }
 
 /// A number in [0, 4) that grows with the angle of (x, y) from the x axis as `atan2` does
@@ -300,7 +312,8 @@ struct Scratch {
     /// The body's face planes, turned into the world frame.
     planes: Vec<(Vec3, f64)>,
     tangents: Vec<f64>,
-    branch: Vec<f64>,
+    /// Heights of face lines' tangencies with the circle, with the face's bit.
+    branch: Vec<(f64, u64)>,
     tracks: Vec<Track>,
     order: Vec<(f64, Track)>,
     cuts: Vec<(f64, bool)>,
@@ -384,7 +397,7 @@ fn by_slices_in(
     let tol = 1e-9 * a.bounding_radius;
     tangents.clear();
     branch.clear();
-    for &(n, offset) in planes.iter() {
+    for (f, &(n, offset)) in planes.iter().enumerate() {
         let off = offset + n.dot(ca - o);
         let (nu, nv, nh) = (n.dot(e1), n.dot(e2), n.dot(ax));
         let across = nu.hypot(nv);
@@ -394,7 +407,7 @@ fn by_slices_in(
                 // The line's point nearest the axis: (off − n_h h) (n_u, n_v) / across².
                 let k = (off - nh * h) / (across * across);
                 let x = o + ax * h + e1 * (k * nu) + e2 * (k * nv);
-                branch.push(h);
+                branch.push((h, face_bit(f as u32)));
                 // A tangency beyond the body's heights is on no face (and cuts no piece).
                 let within = h >= heights[0] && h <= heights[heights.len() - 1];
                 if within && planes.iter().all(|&(m, d)| m.dot(x - ca) <= d + tol) {
@@ -430,6 +443,7 @@ fn by_slices_in(
                 tracks.push(Track {
                     p0: [lo.1[0] - dp[0] * lo.0, lo.1[1] - dp[1] * lo.0],
                     dp,
+                    faces: face_bit(e.left) | face_bit(e.right),
                 });
             }
         }
@@ -536,7 +550,21 @@ fn by_slices_in(
             // A tangency off the face is no event, but the crossing of the face's line with
             // the circle has its branch point there: near a piece (within its length) it
             // slows Gauss–Legendre down as an end-point singularity would.
-            let near = branch.iter().any(|&t| t >= l - w && t <= u + w);
+            // Only a face whose side of the polygon crosses the circle in the piece has its
+            // crossing in the slices, and in a drum such a side has a corner beyond the
+            // radius at an end of the piece (a corner's squared distance from the axis is
+            // convex in h).
+            let crossing = if inside {
+                order
+                    .iter()
+                    .filter(|(_, t)| beyond(t.at(l)) || beyond(t.at(u)))
+                    .fold(0, |m, (_, t)| m | t.faces)
+            } else {
+                u64::MAX
+            };
+            let near = branch
+                .iter()
+                .any(|&(t, f)| f & crossing != 0 && t >= l - w && t <= u + w);
             if tl || tu || near || reference {
                 // A chord's segment at a tangency grows as depth^(3/2): tanh-sinh.
                 for nd in nodes {
