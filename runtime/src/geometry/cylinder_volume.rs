@@ -31,9 +31,9 @@
 //! a slice beyond the circle takes one sector (see [`slice`]), a drum skips the intervals
 //! that no edge with an end beyond its radius spans, and a pillar tests its pieces for the
 //! disc without a slice; the buffers are the thread's own. `examples/cylinder_volume_bench`
-//! and `docs/performance.md` (twenty-fifth session) give the figures: 5–8 µs a cube in a drum,
-//! 9–13 µs outside a pillar. The drum of 80 cubes spends about 6 times as long in its walls
-//! phase as with the tangent plane the engine used before (which gave a flat face its whole
+//! and `docs/performance.md` (twenty-fifth session) give the figures: 4–7 µs a cube in a drum,
+//! 8–13 µs outside a pillar, 12–28 µs and 24–39 µs an icosahedron. The drum of 80 cubes spends
+//! about 4 times as long in its walls phase as with the tangent plane the engine used before (which gave a flat face its whole
 //! area at first touch).
 
 use super::numerics::{tanh_sinh_nodes, Node};
