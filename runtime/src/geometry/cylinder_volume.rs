@@ -453,13 +453,7 @@ fn by_slices_in(
         // In a drum, an interval whose corners are all inside at both ends is inside
         // throughout (each corner's squared distance from the axis is convex in h).
         if inside {
-            let r2 = radius * radius;
-            let within = |h: f64| {
-                tracks.iter().all(|t| {
-                    let p = t.at(h);
-                    p[0] * p[0] + p[1] * p[1] <= r2
-                })
-            };
+            let within = |h: f64| tracks.iter().all(|t| !beyond(t.at(h)));
             if within(h0) && within(h1) {
                 continue;
             }
@@ -523,11 +517,7 @@ fn by_slices_in(
             // (beyond a drum's radius only a corner can reach).
             let hm = l + 0.5 * w;
             let empty = if inside {
-                let r2 = radius * radius;
-                order.iter().all(|(_, t)| {
-                    let p = t.at(hm);
-                    p[0] * p[0] + p[1] * p[1] <= r2
-                })
+                order.iter().all(|(_, t)| !beyond(t.at(hm)))
             } else {
                 poly.clear();
                 poly.extend(order.iter().map(|(_, t)| t.at(hm)));
