@@ -113,8 +113,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             for k in 0..b.len() {
                 b.vel[k] += (b.force[k] / b.mass[k] + g) * h;
                 b.pos[k] += b.vel[k] * dt;
-                b.angmom[k] += b.torque[k] * h;
-                b.omega[k] = b.angmom[k] / b.inertia[k].x;
+                b.omega[k] += b.torque[k] * (h / b.inertia[k].x);
                 b.quat[k] = Quat::from_small_rotation_vector(b.omega[k] * dt)
                     .compose(b.quat[k])
                     .renormalized();
@@ -136,7 +135,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             && u.quat == b.quat
             && u.vel == b.vel
             && u.omega == a.omega
-            && u.angmom == b.angmom
+            && u.omega == b.omega
             && su == sb;
         println!(
             "plain-sphere kick and drift, {spheres} spheres: {scalar:.1} ns per particle one by one, {lanes:.1} in lanes, {flat:.1} identical spheres; same results: {same}, {same_u}"
@@ -148,13 +147,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let scalar = best(spheres, || {
             for k in 0..b.len() {
                 vb[k] = b.vel[k] + (b.force[k] / b.mass[k] + g) * h;
-                b.angmom[k] += b.torque[k] * h;
-                wb[k] = b.angmom[k] / b.inertia[k].x;
+                wb[k] = b.omega[k] + b.torque[k] * (h / b.inertia[k].x);
             }
             std::mem::swap(&mut b.vel, &mut vb);
             std::mem::swap(&mut b.omega, &mut wb);
         });
-        let same = a.vel == b.vel && a.omega == b.omega && a.angmom == b.angmom;
+        let same = a.vel == b.vel && a.omega == b.omega;
         println!(
             "second half kick, {spheres} spheres: {scalar:.1} ns per particle in a plain loop, {keep:.1} in kick_keep; same results: {same}"
         );

@@ -1580,7 +1580,7 @@ impl Simulation {
             let m = p.mass[i];
             let v2 = p.vel[i].norm2();
             s.kinetic_energy += 0.5 * m * v2;
-            s.rotational_energy += 0.5 * p.omega[i].dot(p.angmom[i]);
+            s.rotational_energy += 0.5 * p.omega[i].dot(p.angular_momentum(i));
             s.potential_energy -= m * self.gravity.dot(p.pos[i]);
             vmax2 = vmax2.max(v2);
             s.max_height = s.max_height.max(p.pos[i].z);
@@ -1977,7 +1977,7 @@ impl Simulation {
                         bad = Some(i);
                     }
                     e += 0.5 * p.mass[i] * p.vel[i].norm2()
-                        + 0.5 * p.omega[i].dot(p.angmom[i])
+                        + 0.5 * p.omega[i].dot(p.angular_momentum(i))
                         + p.mass[i] * (-g.dot(p.pos[i]) - floor);
                 }
                 (bad, e)
@@ -2131,8 +2131,10 @@ impl Simulation {
         });
         let p = &self.particles;
         w.seq(&p.id, |w, v| w.u64(*v));
+        // The momenta as they are, isotropic bodies' included (not kept while integrating).
+        let angmom: Vec<Vec3> = (0..p.len()).map(|i| p.angular_momentum(i)).collect();
         for col in [
-            &p.pos, &p.vel, &p.omega, &p.angmom, &p.force, &p.torque, &p.inertia,
+            &p.pos, &p.vel, &p.omega, &angmom, &p.force, &p.torque, &p.inertia,
         ] {
             w.seq(col, |w, v| w.vec3(*v));
         }

@@ -37,6 +37,15 @@ pub fn omega_from_angmom(q: Quat, inertia: Vec3, l: Vec3) -> Vec3 {
     ))
 }
 
+/// The change of an isotropic body's ω in a half kick of `h` from torque `t` (moment
+/// `moment`): ΔL / I with ΔL = T h. *Why:* for an isotropic body L = I ω exactly, so ω itself
+/// is integrated and L is not kept (see [`Particles::angular_momentum`]); a sphere's pass then
+/// streams 48 bytes less (the momentum's read and write).
+#[inline(always)]
+pub fn iso_spin(t: Vec3, h: f64, moment: f64) -> Vec3 {
+    t * (h / moment)
+}
+
 /// L = R I Rᵀ ω.
 #[inline]
 pub fn angmom_from_omega(q: Quat, inertia: Vec3, w: Vec3) -> Vec3 {
@@ -61,12 +70,12 @@ pub fn kick(p: &mut Particles, gravity: Vec3, h: f64) {
         .zip(p.inertia.par_iter().zip(p.isotropic.par_iter()))
         .with_min_len(MIN_LEN)
         .for_each(|((((w, l), t), q), (inertia, iso))| {
-            *l += *t * h;
-            *w = if *iso {
-                *l / inertia.x
+            if *iso {
+                *w += iso_spin(*t, h, inertia.x);
             } else {
-                omega_from_angmom(*q, *inertia, *l)
-            };
+                *l += *t * h;
+                *w = omega_from_angmom(*q, *inertia, *l);
+            }
         });
 }
 
@@ -91,38 +100,42 @@ pub fn kick_keep(
     let rot = omega_keep
         .par_chunks_mut(MIN_LEN)
         .zip(p.angmom.par_chunks_mut(MIN_LEN))
-        .zip(p.torque.par_chunks(MIN_LEN))
+        .zip(
+            p.torque
+                .par_chunks(MIN_LEN)
+                .zip(p.omega.par_chunks(MIN_LEN)),
+        )
         .zip(p.quat.par_chunks(MIN_LEN))
         .zip(
             p.inertia
                 .par_chunks(MIN_LEN)
                 .zip(p.isotropic.par_chunks(MIN_LEN)),
         );
-    kin.zip(rot)
-        .for_each(|(((out, v), (f, m)), ((((w, l), t), q), (inertia, iso)))| {
+    kin.zip(rot).for_each(
+        |(((out, v), (f, m)), ((((w, l), (t, w0)), q), (inertia, iso)))| {
             let n = out.len();
             let (v, f, m) = (&v[..n], &f[..n], &m[..n]);
             let (w, l, t, q) = (&mut w[..n], &mut l[..n], &t[..n], &q[..n]);
-            let (inertia, iso) = (&inertia[..n], &iso[..n]);
+            let (w0, inertia, iso) = (&w0[..n], &inertia[..n], &iso[..n]);
             // A block of isotropic bodies (spheres) without the branch, so that it vectorises.
             if iso.iter().all(|&i| i) {
                 for k in 0..n {
                     out[k] = v[k] + (f[k] / m[k] + gravity) * h;
-                    l[k] += t[k] * h;
-                    w[k] = l[k] / inertia[k].x;
+                    w[k] = w0[k] + iso_spin(t[k], h, inertia[k].x);
                 }
                 return;
             }
             for k in 0..n {
                 out[k] = v[k] + (f[k] / m[k] + gravity) * h;
-                l[k] += t[k] * h;
-                w[k] = if iso[k] {
-                    l[k] / inertia[k].x
+                if iso[k] {
+                    w[k] = w0[k] + iso_spin(t[k], h, inertia[k].x);
                 } else {
-                    omega_from_angmom(q[k], inertia[k], l[k])
-                };
+                    l[k] += t[k] * h;
+                    w[k] = omega_from_angmom(q[k], inertia[k], l[k]);
+                }
             }
-        });
+        },
+    );
     std::mem::swap(&mut p.vel, vel_keep);
     std::mem::swap(&mut p.omega, omega_keep);
 }
@@ -981,20 +994,20 @@ fn plain_flat<const PRE: bool>(b: &mut PlainBlock, k: usize, c: &PlainConsts) ->
     // SAFETY: `Vec3` is `repr(C)` (three f64); k + LANES ≤ the block's length.
     let fl = |s: &[Vec3]| -> [f64; F] { unsafe { *(s.as_ptr().add(k) as *const [f64; F]) } };
     let (f, t, r) = (fl(b.f), fl(b.t), fl(b.r));
-    let (mut v, mut x, mut l) = (fl(b.v), fl(b.x), fl(b.l));
+    let (mut v, mut x, mut w) = (fl(b.v), fl(b.x), fl(b.w));
     let (h, dt) = (c.h, c.dt);
-    let [mut w, mut sp, mut d2] = [[0.0; F]; 3];
+    let [mut sp, mut d2] = [[0.0; F]; 2];
     let mut out = false;
     for e in 0..F {
         let a = (f[e] / m[e] + c.gpat[e]) * h;
+        let spin = t[e] * (h / ix[e]);
         if PRE {
             v[e] += a;
-            l[e] += t[e] * h;
+            w[e] += spin;
         }
         v[e] += a;
         x[e] += v[e] * dt;
-        l[e] += t[e] * h;
-        w[e] = l[e] / ix[e];
+        w[e] += spin;
         sp[e] = x[e] + 0.0;
         let d = sp[e] - r[e];
         d2[e] = d * d;
@@ -1009,7 +1022,6 @@ fn plain_flat<const PRE: bool>(b: &mut PlainBlock, k: usize, c: &PlainConsts) ->
         |s: &mut [Vec3], a: &[f64; F]| unsafe { *(s.as_mut_ptr().add(k) as *mut [f64; F]) = *a };
     st(b.v, &v);
     st(b.x, &x);
-    st(b.l, &l);
     st(b.w, &w);
     st(b.sp, &sp);
     (moved, out)
@@ -1083,21 +1095,28 @@ fn kick_drift_one(
     (h, dt, pre): (f64, f64, bool),
 ) {
     let acc = (f / m + gravity) * h;
-    if pre {
-        // The deferred half kick of the step before (`kick_keep`'s arithmetic).
-        *v += acc;
-        *l += t * h;
-    }
-    *v += acc;
-    *x += *v * dt;
-    *l += t * h;
     if iso {
-        *w = *l / inertia.x;
+        let spin = iso_spin(t, h, inertia.x);
+        if pre {
+            // The deferred half kick of the step before (`kick_keep`'s arithmetic).
+            *v += acc;
+            *w += spin;
+        }
+        *v += acc;
+        *x += *v * dt;
+        *w += spin;
         // No sin/cos, square root or division for the small rotation of a step.
         *q = Quat::from_small_rotation_vector(*w * dt)
             .compose(*q)
             .renormalized();
     } else {
+        if pre {
+            *v += acc;
+            *l += t * h;
+        }
+        *v += acc;
+        *x += *v * dt;
+        *l += t * h;
         // The kick's ω = R I⁻¹ Rᵀ L would be overwritten unread: the free rotation works
         // from L.
         *q = free_rotation(*q, inertia, *l, dt);

@@ -21,7 +21,9 @@ pub struct Particles {
     pub quat: Vec<Quat>,
     /// Angular velocity in the space frame, rad/s.
     pub omega: Vec<Vec3>,
-    /// Angular momentum in the space frame, kg·m²/s (the integrated rotational variable).
+    /// Angular momentum in the space frame, kg·m²/s: the integrated rotational variable of a
+    /// non-isotropic body. An isotropic body integrates ω itself (L = I ω exactly), and its
+    /// entry here is not kept up to date: read [`Particles::angular_momentum`].
     pub angmom: Vec<Vec3>,
     /// Force of the last force evaluation (contacts only; gravity is added by the integrator), N.
     pub force: Vec<Vec3>,
@@ -54,6 +56,16 @@ impl Particles {
     /// Whether there are no particles.
     pub fn is_empty(&self) -> bool {
         self.pos.is_empty()
+    }
+
+    /// The angular momentum of particle `i` in the space frame, kg·m²/s: I ω for an
+    /// isotropic body, the integrated momentum of any other.
+    pub fn angular_momentum(&self, i: usize) -> Vec3 {
+        if self.isotropic[i] {
+            self.omega[i] * self.inertia[i].x
+        } else {
+            self.angmom[i]
+        }
     }
 }
 

@@ -197,7 +197,7 @@ fn state(sim: &Simulation) -> Vec<u64> {
             p.pos[i],
             p.vel[i],
             p.omega[i],
-            p.angmom[i],
+            p.angular_momentum(i),
             p.force[i],
             p.torque[i],
         ] {
