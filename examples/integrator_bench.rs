@@ -9,7 +9,8 @@
 //! 5 000)
 
 use dem_runtime::integrate::{
-    free_rotation, kick_drift, kick_drift_plain, kick_keep, omega_from_angmom, PlainSpheres,
+    free_rotation, kick_drift, kick_drift_centred, kick_drift_plain, kick_keep, omega_from_angmom,
+    PlainSpheres,
 };
 use dem_runtime::math::{Quat, Vec3};
 use dem_runtime::particles::Particles;
@@ -174,8 +175,31 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
         });
         let same = a.pos == b.pos && a.quat == b.quat && a.omega == b.omega;
+        // The same bodies declared identical, through the pass of centred bodies (what a
+        // bed of one grain shape takes), against the lanes above.
+        let mut u = bodies(aniso, false, moments);
+        let reference = u.pos.clone();
+        let mut su = reference.clone();
+        let (m0, i0) = (u.mass[0], u.inertia[0]);
+        let identical = best(aniso, || {
+            kick_drift_centred(
+                &mut u,
+                g,
+                (h, dt, false),
+                PlainSpheres {
+                    pos: &mut su,
+                    reference: &reference,
+                    limit2,
+                    lo,
+                    hi,
+                    uniform: Some((m0, i0)),
+                    clear: false,
+                },
+            );
+        });
+        let same_u = u.pos == a.pos && u.quat == a.quat && u.omega == a.omega;
         println!(
-            "anisotropic kick, drift and free rotation, {aniso} {kind}: {scalar:.1} ns per body one by one, {lanes:.1} in lanes; same results: {same}"
+            "anisotropic kick, drift and free rotation, {aniso} {kind}: {scalar:.1} ns per body one by one, {lanes:.1} in lanes, {identical:.1} identical bodies (with their centres); same results: {same}, {same_u}"
         );
         }
     });

@@ -516,12 +516,18 @@ fn aniso_lanes_body<const K: usize, const PRE: bool>(
         Some((_, i)) => V::splat(i),
         None => V::load(inertia),
     };
-    // The reciprocal moments, once (the free rotation and ω share them).
-    let one = lane::L::splat(1.0);
-    let inv = V {
-        x: one.div(inert.x),
-        y: one.div(inert.y),
-        z: one.div(inert.z),
+    // The reciprocal moments, once (the free rotation and ω share them); once for all the
+    // lanes when every body has the same (the same division, so the same bits).
+    let inv = match b.uniform {
+        Some((_, i)) => V::splat(Vec3::new(1.0 / i.x, 1.0 / i.y, 1.0 / i.z)),
+        None => {
+            let one = lane::L::splat(1.0);
+            V {
+                x: one.div(inert.x),
+                y: one.div(inert.y),
+                z: one.div(inert.z),
+            }
+        }
     };
     let q_old: [Quat; ALANES] = std::array::from_fn(|e| q[e]);
     let (qn, ok) = if K == 3 {
