@@ -977,8 +977,8 @@ fn plain_one(b: &mut PlainBlock, k: usize, c: &PlainConsts, pre: bool) -> (bool,
     (moved, outside(b.x[k], c.lo, c.hi))
 }
 
-/// [`plain_one`] for the [`LANES`] isotropic particles from `k`: the translation, the
-/// angular momentum, ω, the sphere centres and the checks as one loop over the particles'
+/// [`plain_one`] for the [`LANES`] isotropic particles from `k`: the translation, ω
+/// ([`iso_spin`]), the sphere centres and the checks as one loop over the particles'
 /// components as they lie in memory (x, y, z, x, …: the same operation on each, so it
 /// vectorises with no regrouping by component); the block's orientations follow in a pass
 /// of their own ([`turn_flat`]). The same operations in the same order as [`plain_one`], so
