@@ -1576,15 +1576,20 @@ impl Simulation {
         };
         let mut vmax2: f64 = 0.0;
         let mut zsum = 0.0;
+        // Over slices of one length, with no call per particle (as in `scan_state`); the
+        // sums in particle order.
+        let (inertia, iso, angmom) = (&p.inertia[..n], &p.isotropic[..n], &p.angmom[..n]);
+        let (pos, vel, omega, mass) = (&p.pos[..n], &p.vel[..n], &p.omega[..n], &p.mass[..n]);
         for i in 0..n {
-            let m = p.mass[i];
-            let v2 = p.vel[i].norm2();
+            let (m, x, w) = (mass[i], pos[i], omega[i]);
+            let v2 = vel[i].norm2();
+            let l = if iso[i] { w * inertia[i].x } else { angmom[i] };
             s.kinetic_energy += 0.5 * m * v2;
-            s.rotational_energy += 0.5 * p.omega[i].dot(p.angular_momentum(i));
-            s.potential_energy -= m * self.gravity.dot(p.pos[i]);
+            s.rotational_energy += 0.5 * w.dot(l);
+            s.potential_energy -= m * self.gravity.dot(x);
             vmax2 = vmax2.max(v2);
-            s.max_height = s.max_height.max(p.pos[i].z);
-            zsum += p.pos[i].z;
+            s.max_height = s.max_height.max(x.z);
+            zsum += x.z;
         }
         s.max_velocity = vmax2.sqrt();
         s.mean_height = if n == 0 { 0.0 } else { zsum / n as f64 };
@@ -1969,17 +1974,28 @@ impl Simulation {
         let blocks: Vec<(Option<usize>, f64)> = (0..n.div_ceil(SCAN_BLOCK))
             .into_par_iter()
             .map(|b| {
-                let (mut bad, mut e) = (None, 0.0);
-                for i in b * SCAN_BLOCK..((b + 1) * SCAN_BLOCK).min(n) {
-                    let finite =
-                        p.pos[i].is_finite() && p.vel[i].is_finite() && p.omega[i].is_finite();
-                    if !finite && bad.is_none() {
-                        bad = Some(i);
-                    }
-                    e += 0.5 * p.mass[i] * p.vel[i].norm2()
-                        + 0.5 * p.omega[i].dot(p.angular_momentum(i))
-                        + p.mass[i] * (-g.dot(p.pos[i]) - floor);
+                let r = b * SCAN_BLOCK..((b + 1) * SCAN_BLOCK).min(n);
+                let (pos, vel, omega) = (&p.pos[r.clone()], &p.vel[r.clone()], &p.omega[r.clone()]);
+                let (mass, inertia) = (&p.mass[r.clone()], &p.inertia[r.clone()]);
+                let (iso, angmom) = (&p.isotropic[r.clone()], &p.angmom[r.clone()]);
+                // Over slices of one length, the finiteness as one flag (`&`, no branch), and
+                // the first non-finite particle looked up only when there is one. *Why:*
+                // indexed, with a call per particle for its momentum, the pass took 20 ns a
+                // particle (`examples/monitor_cost`), 1.5 % of an S1d step.
+                let (mut finite, mut e) = (true, 0.0);
+                for k in 0..pos.len() {
+                    let (x, v, w, m) = (pos[k], vel[k], omega[k], mass[k]);
+                    finite &= x.is_finite() & v.is_finite() & w.is_finite();
+                    let l = if iso[k] { w * inertia[k].x } else { angmom[k] };
+                    e += 0.5 * m * v.norm2() + 0.5 * w.dot(l) + m * (-g.dot(x) - floor);
                 }
+                let bad = (!finite).then(|| {
+                    (0..pos.len())
+                        .position(|k| {
+                            !(pos[k].is_finite() && vel[k].is_finite() && omega[k].is_finite())
+                        })
+                        .map_or(r.start, |k| r.start + k)
+                });
                 (bad, e)
             })
             .collect();

@@ -107,7 +107,8 @@ impl Vec3 {
     /// Whether every component is finite.
     #[inline]
     pub fn is_finite(self) -> bool {
-        self.x.is_finite() && self.y.is_finite() && self.z.is_finite()
+        // `&`, not `&&`: no branches in the scans over every particle.
+        self.x.is_finite() & self.y.is_finite() & self.z.is_finite()
     }
 
     /// Largest component.

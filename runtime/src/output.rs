@@ -71,6 +71,13 @@ pub struct WallsView<'a> {
     pub version: u64,
 }
 
+thread_local! {
+    /// The text and array bytes of the last frame written on this thread, kept for the next.
+    static FRAME: std::cell::RefCell<(String, Vec<u8>)> = const {
+        std::cell::RefCell::new((String::new(), Vec::new()))
+    };
+}
+
 /// A series of VTK frames sharing a path prefix (relative to the output folder), with the
 /// walls series beside it.
 #[derive(Debug, Clone, PartialEq)]
@@ -132,28 +139,63 @@ vtk_value!(u8, "UInt8");
 
 const BASE64: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
 
-/// Appends the base64 encoding (RFC 4648, with `=` padding) of `bytes` to `s`.
+/// The two base64 characters of every 12-bit value: two look-ups encode three bytes.
+static BASE64_PAIRS: [[u8; 2]; 4096] = {
+    let mut t = [[0u8; 2]; 4096];
+    let mut v = 0;
+    while v < 4096 {
+        t[v] = [BASE64[v >> 6], BASE64[v & 63]];
+        v += 1;
+    }
+    t
+};
+
+/// Appends the base64 encoding (RFC 4648, with `=` padding) of `bytes` to `s`. *Why this
+/// form:* a frame of S1 is 6.3 MB of base64; six bytes at a time through the 12-bit table
+/// into a stack block, pushed as text a block at a time, it takes a fraction of the
+/// character-by-character encoding's time (`examples/output_bench`).
 fn push_base64(s: &mut String, bytes: &[u8]) {
-    let mut out = Vec::with_capacity(bytes.len().div_ceil(3) * 4);
-    let mut chunks = bytes.chunks_exact(3);
+    // 192 bytes in, 256 characters out per block.
+    const IN: usize = 192;
+    s.reserve(bytes.len().div_ceil(3) * 4);
+    let mut block = [0u8; IN / 3 * 4];
+    let mut blocks = bytes.chunks_exact(IN);
+    for c in &mut blocks {
+        for (six, out) in c.chunks_exact(6).zip(block.chunks_exact_mut(8)) {
+            let v = (six[0] as u64) << 40
+                | (six[1] as u64) << 32
+                | (six[2] as u64) << 24
+                | (six[3] as u64) << 16
+                | (six[4] as u64) << 8
+                | six[5] as u64;
+            for (k, pair) in out.chunks_exact_mut(2).enumerate() {
+                pair.copy_from_slice(&BASE64_PAIRS[(v >> (36 - 12 * k)) as usize & 4095]);
+            }
+        }
+        // Only base64 characters are in the block.
+        s.push_str(std::str::from_utf8(&block).unwrap_or_default());
+    }
+    let rest = blocks.remainder();
+    let mut tail = Vec::with_capacity(rest.len().div_ceil(3) * 4);
+    let mut triples = rest.chunks_exact(3);
     let quad = |c: [u8; 3]| {
         let v = (c[0] as u32) << 16 | (c[1] as u32) << 8 | c[2] as u32;
         [18, 12, 6, 0].map(|shift| BASE64[(v >> shift) as usize & 63])
     };
-    for c in &mut chunks {
-        out.extend_from_slice(&quad([c[0], c[1], c[2]]));
+    for c in &mut triples {
+        tail.extend_from_slice(&quad([c[0], c[1], c[2]]));
     }
     // The last one or two bytes: zero-padded, and `=` for each character past them.
-    let rest = chunks.remainder();
-    if !rest.is_empty() {
+    let last = triples.remainder();
+    if !last.is_empty() {
         let mut c = [0u8; 3];
-        c[..rest.len()].copy_from_slice(rest);
+        c[..last.len()].copy_from_slice(last);
         let mut q = quad(c);
-        q[rest.len() + 1..].fill(b'=');
-        out.extend_from_slice(&q);
+        q[last.len() + 1..].fill(b'=');
+        tail.extend_from_slice(&q);
     }
     // Only ASCII bytes were pushed.
-    s.push_str(std::str::from_utf8(&out).unwrap_or_default());
+    s.push_str(std::str::from_utf8(&tail).unwrap_or_default());
 }
 
 /// A `DataArray` in VTK's inline binary form (`format="binary"`) of `n` tuples of `comps`
@@ -274,8 +316,11 @@ impl VtkSeries {
         let (full, stem) = self.base(dir);
         ensure_parent(&full)?;
         let name = format!("{stem}_{:06}.vtu", self.frames.len());
-        let text = vtu_text(p, s, shapes);
-        write_atomic(&full.with_file_name(&name), text.as_bytes())?;
+        FRAME.with(|f| {
+            let (t, b) = &mut *f.borrow_mut();
+            vtu_text_into(t, b, p, s, shapes);
+            write_atomic(&full.with_file_name(&name), t.as_bytes())
+        })?;
         let mut files = 1;
         self.frames.push((time, name));
         write_atomic(&self.pvd_path(dir), pvd_text(&self.frames).as_bytes())?;
@@ -562,9 +607,25 @@ fn xml_escape(s: &str) -> String {
 
 /// The text of one `.vtu` frame (VTK XML UnstructuredGrid, arrays in inline binary form).
 pub fn vtu_text(p: &Particles, s: &Spheres, shapes: &[ShapeInfo]) -> String {
+    let (mut t, mut b) = (String::new(), Vec::new());
+    vtu_text_into(&mut t, &mut b, p, s, shapes);
+    t
+}
+
+/// [`vtu_text`] into `t` (cleared first), with `b` as the scratch of each array's bytes.
+/// *Why:* [`VtkSeries::write_frame`] keeps both between frames; a new 6 MB text a frame
+/// went to the kernel's page zeroing as much as to the encoding.
+fn vtu_text_into(
+    t: &mut String,
+    b: &mut Vec<u8>,
+    p: &Particles,
+    s: &Spheres,
+    shapes: &[ShapeInfo],
+) {
     let n = s.len();
+    t.clear();
     // Base64 of a point's 33 values (8 bytes each) and the XML around them.
-    let mut t = String::with_capacity(2048 + n * 360);
+    t.reserve(2048 + n * 360);
     let _ = writeln!(
         t,
         "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n<UnstructuredGrid>\n<Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">"
@@ -575,57 +636,46 @@ pub fn vtu_text(p: &Particles, s: &Spheres, shapes: &[ShapeInfo]) -> String {
         let o = owner(i);
         p.quat[o].compose(shapes[p.shape[o] as usize].body_to_shape.conj())
     };
-    let mut b = Vec::with_capacity(n * 72);
-    push_binary::<i64>(&mut t, "id", 1, n, &mut b, |i, b| {
-        (p.id[owner(i)] as i64).put(b)
-    });
-    push_binary::<i32>(&mut t, "group", 1, n, &mut b, |i, b| {
+    b.reserve(n * 72);
+    push_binary::<i64>(t, "id", 1, n, b, |i, b| (p.id[owner(i)] as i64).put(b));
+    push_binary::<i32>(t, "group", 1, n, b, |i, b| {
         (p.group[owner(i)] as i32).put(b)
     });
-    push_binary::<f64>(&mut t, "radius", 1, n, &mut b, |i, b| s.radius[i].put(b));
-    push_binary::<f64>(&mut t, "velocity", 3, n, &mut b, |i, b| {
-        put3(p.vel[owner(i)], b)
-    });
-    push_binary::<f64>(&mut t, "angular_velocity", 3, n, &mut b, |i, b| {
+    push_binary::<f64>(t, "radius", 1, n, b, |i, b| s.radius[i].put(b));
+    push_binary::<f64>(t, "velocity", 3, n, b, |i, b| put3(p.vel[owner(i)], b));
+    push_binary::<f64>(t, "angular_velocity", 3, n, b, |i, b| {
         put3(p.omega[owner(i)], b)
     });
-    push_binary::<f64>(&mut t, "orientation", 4, n, &mut b, |i, b| {
+    push_binary::<f64>(t, "orientation", 4, n, b, |i, b| {
         let q = shape_q(i);
         [q.w, q.x, q.y, q.z].into_iter().for_each(|v| v.put(b));
     });
-    push_binary::<f64>(&mut t, "rotation", 9, n, &mut b, |i, b| {
+    push_binary::<f64>(t, "rotation", 9, n, b, |i, b| {
         let m = shape_q(i).to_matrix();
         m.into_iter().flatten().for_each(|v| v.put(b));
     });
-    push_binary::<f64>(&mut t, "force", 3, n, &mut b, |i, b| {
-        put3(p.force[owner(i)], b)
-    });
+    push_binary::<f64>(t, "force", 3, n, b, |i, b| put3(p.force[owner(i)], b));
     // With ellipsoids or superquadrics, their semi-axes and blockiness (spheres as (r, r, r)
     // and (2, 2)): with `rotation`, what a tensor or superquadric glyph needs.
     if shapes.iter().any(|sh| sh.exact.is_some()) {
         let exact = |i: usize| shapes[p.shape[owner(i)] as usize].exact;
-        push_binary::<f64>(&mut t, "semi_axes", 3, n, &mut b, |i, b| match exact(i) {
+        push_binary::<f64>(t, "semi_axes", 3, n, b, |i, b| match exact(i) {
             Some(sq) => put3(sq.semi_axes, b),
             None => put3(Vec3::new(s.radius[i], s.radius[i], s.radius[i]), b),
         });
-        push_binary::<f64>(&mut t, "blockiness", 2, n, &mut b, |i, b| {
+        push_binary::<f64>(t, "blockiness", 2, n, b, |i, b| {
             let (n1, n2) = exact(i).map_or((2.0, 2.0), |sq| (sq.n1, sq.n2));
             n1.put(b);
             n2.put(b);
         });
     }
     t.push_str("</PointData>\n<Points>\n");
-    push_binary::<f64>(&mut t, "position", 3, n, &mut b, |i, b| put3(s.pos[i], b));
+    push_binary::<f64>(t, "position", 3, n, b, |i, b| put3(s.pos[i], b));
     t.push_str("</Points>\n<Cells>\n");
-    push_binary::<i64>(&mut t, "connectivity", 1, n, &mut b, |i, b| {
-        (i as i64).put(b)
-    });
-    push_binary::<i64>(&mut t, "offsets", 1, n, &mut b, |i, b| {
-        (i as i64 + 1).put(b)
-    });
-    push_binary::<u8>(&mut t, "types", 1, n, &mut b, |_, b| 1u8.put(b));
+    push_binary::<i64>(t, "connectivity", 1, n, b, |i, b| (i as i64).put(b));
+    push_binary::<i64>(t, "offsets", 1, n, b, |i, b| (i as i64 + 1).put(b));
+    push_binary::<u8>(t, "types", 1, n, b, |_, b| 1u8.put(b));
     t.push_str("</Cells>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
-    t
 }
 
 /// A CSV time series: a header `time [s],NAME [UNIT],…` and one row per record. The text is
@@ -766,6 +816,34 @@ mod tests {
         let mut s = String::new();
         push_base64(&mut s, &[0xff, 0xfe, 0x00]);
         assert_eq!(s, "//4A");
+    }
+
+    /// The block encoder (six bytes through the 12-bit table) against the three-byte
+    /// definition of RFC 4648 §4, on every length from 0 to 600 bytes (blocks of 192 bytes,
+    /// the tail and both paddings) of bytes covering every value.
+    #[test]
+    fn block_base64_matches_the_three_byte_definition() {
+        let bytes: Vec<u8> = (0..600u32).map(|k| (k * 97 + k / 7) as u8).collect();
+        for len in 0..=600 {
+            let raw = &bytes[..len];
+            let mut want = String::new();
+            for c in raw.chunks(3) {
+                let v = c
+                    .iter()
+                    .enumerate()
+                    .fold(0u32, |v, (k, &b)| v | (b as u32) << (16 - 8 * k));
+                for k in 0..4 {
+                    want.push(if k <= c.len() {
+                        BASE64[(v >> (18 - 6 * k)) as usize & 63] as char
+                    } else {
+                        '='
+                    });
+                }
+            }
+            let mut s = String::from("<");
+            push_base64(&mut s, raw);
+            assert_eq!(&s[1..], want, "{len} bytes");
+        }
     }
 
     /// A binary array: its header is the byte count (8 bytes, UInt64, little-endian) encoded

@@ -60,6 +60,7 @@ impl Particles {
 
     /// The angular momentum of particle `i` in the space frame, kg·m²/s: I ω for an
     /// isotropic body, the integrated momentum of any other.
+    #[inline]
     pub fn angular_momentum(&self, i: usize) -> Vec3 {
         if self.isotropic[i] {
             self.omega[i] * self.inertia[i].x
