@@ -55,11 +55,6 @@ impl<const N: usize> L<N> {
     pub fn div(self, o: Self) -> Self {
         self.zip(o, |a, b| a / b)
     }
-    /// `f64::max` (a NaN operand gives the other).
-    #[inline(always)]
-    pub fn max(self, o: Self) -> Self {
-        self.zip(o, f64::max)
-    }
     /// `-a`.
     #[inline(always)]
     pub fn neg(self) -> Self {

@@ -1146,3 +1146,40 @@ fn superquadric_pairs_up_to_blockiness_8_and_aspect_5() {
          flat-face witnesses {flat}, unconverged witnesses {unconverged}"
     );
 }
+
+/// The Gaussian radius a placed ellipsoid gives its contacts (`WorldEllipsoid`, the closed
+/// form a b c / (dᵀ M d)) against two independent values: the analytic radii of a spheroid
+/// at its tip (b²/a: do Carmo, *Differential Geometry of Curves and Surfaces*, §3-3, the
+/// meridian ellipse's curvature at its vertex) and at its equator (√(ρ₁ρ₂) = √((a²/b)·b) = a),
+/// and, for a triaxial ellipsoid turned at random, the principal curvatures of the
+/// superquadric surface at the same support point (`Superquadric::principal_curvatures`,
+/// from the implicit function's derivatives). Tolerance 1e-10: rounding of both forms.
+#[test]
+fn ellipsoid_gaussian_radius_is_its_closed_form() {
+    use dem_runtime::geometry::contact_sq::{Convex, WorldEllipsoid};
+    let (a, b) = (2.0e-3, 1.0e-3);
+    let spheroid = WorldEllipsoid::new(v(a, b, b), v(0.1, -0.2, 0.3), Quat::IDENTITY);
+    let tip = spheroid.gaussian_radius_at(v(1.0, 0.0, 0.0), Vec3::ZERO);
+    assert!(rel(tip, b * b / a) < 1e-12, "tip {tip}");
+    let equator = spheroid.gaussian_radius_at(v(0.0, 0.6, 0.8), Vec3::ZERO);
+    assert!(rel(equator, a) < 1e-12, "equator {equator}");
+    let semi = v(3.0e-3, 1.5e-3, 1.0e-3);
+    let sq = Superquadric::ellipsoid(semi).unwrap();
+    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    for _ in 0..200 {
+        let q = Quat::new(
+            rng.next() - 0.5,
+            rng.next() - 0.5,
+            rng.next() - 0.5,
+            rng.next() - 0.5,
+        )
+        .renormalized();
+        let d = v(rng.next() - 0.5, rng.next() - 0.5, rng.next() - 0.5);
+        let d = d / d.norm();
+        let world = WorldEllipsoid::new(semi, Vec3::ZERO, q);
+        let p = world.support(d);
+        let got = world.gaussian_radius_at(d, p);
+        let want = sq.principal_curvatures(q.rotate_inv(p)).gaussian_radius();
+        assert!(rel(got, want) < 1e-10, "{got} vs {want}");
+    }
+}

@@ -301,11 +301,17 @@ impl Convex for WorldEllipsoid {
         )
     }
 
+    /// The ellipsoid's closed form, a b c / (dᵀ M d). *Why it holds:* at the surface point
+    /// (x, y, z) of the body frame the Gaussian curvature is K = 1 / (a²b²c² q²) with
+    /// q = x²/a⁴ + y²/b⁴ + z²/c⁴ (Weisstein, "Ellipsoid", MathWorld; do Carmo, *Differential
+    /// Geometry of Curves and Surfaces*, §3-3), and the support function along that point's
+    /// unit normal d is h = 1/√q = √(dᵀ M d); so K = h⁴ / (abc)². *Why this form:* one
+    /// product with M and a division, where the tangent curvature tensor took two products,
+    /// the tangent basis and a square root, for each body of every contact.
     #[inline]
-    fn gaussian_radius_at(&self, d: Vec3, p: Vec3) -> f64 {
-        let (t1, t2) = tangent_basis(d);
-        let (a, b, c) = self.tangent_radius(d, p, t1, t2, 0.0);
-        (a * c - b * b).max(0.0).sqrt()
+    fn gaussian_radius_at(&self, d: Vec3, _p: Vec3) -> f64 {
+        let s = self.semi_axes;
+        s.x * s.y * s.z / d.dot(self.mul(d))
     }
 
     fn gauge(&self, p: Vec3) -> (f64, Vec3) {

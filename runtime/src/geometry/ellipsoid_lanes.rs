@@ -252,11 +252,13 @@ unsafe fn lanes_avx<T>(q: &LaneQueue<T>, tol: f64, out: &mut Vec<Warm>) {
     lanes_body(q, tol, out)
 }
 
-/// An ellipsoid per lane: centre and shape matrix M (xx, xy, xz, yy, yz, zz).
+/// An ellipsoid per lane: centre, shape matrix M (xx, xy, xz, yy, yz, zz) and the product
+/// of the semi-axes.
 #[derive(Clone, Copy)]
 struct E {
     c: Vf,
     m: [Lf; 6],
+    abc: Lf,
 }
 
 /// The vector of rows `at`, `at + 1`, `at + 2` of the queue's fields.
@@ -285,6 +287,7 @@ impl E {
         let a2 = [ax.x.mul(ax.x), ax.y.mul(ax.y), ax.z.mul(ax.z)];
         E {
             c: row3(f, c),
+            abc: ax.x.mul(ax.y).mul(ax.z),
             m: [
                 shape_entry(&r, &a2, 0, 0),
                 shape_entry(&r, &a2, 0, 1),
@@ -331,18 +334,10 @@ impl E {
         )
     }
 
-    /// `WorldEllipsoid::gaussian_radius_at`.
+    /// `WorldEllipsoid::gaussian_radius_at`: a b c / (dᵀ M d).
     #[inline(always)]
-    fn gaussian_radius(&self, d: Vf, p: Vf) -> Lf {
-        let (t1, t2) = basis(d);
-        self.gaussian_radius_in(d, p, t1, t2)
-    }
-
-    /// [`E::gaussian_radius`] with the tangent basis at `d` given.
-    #[inline(always)]
-    fn gaussian_radius_in(&self, d: Vf, p: Vf, t1: Vf, t2: Vf) -> Lf {
-        let (a, b, c) = self.tangent_radius(d, p, t1, t2);
-        a.mul(c).sub(b.mul(b)).max(Lf::splat(0.0)).sqrt()
+    fn gaussian_radius(&self, d: Vf) -> Lf {
+        self.abc.div(d.dot(self.mul(d)))
     }
 }
 
@@ -488,9 +483,8 @@ fn lanes_body<T>(queue: &LaneQueue<T>, tol: f64, out: &mut Vec<Warm>) {
     }
     // Lanes still going after the passes the lanes take.
     scalar = scalar.or(active);
-    // (t1, t2) is the basis at `u` for every lane whose result the lanes keep.
-    let ra = a.gaussian_radius_in(u, wa, t1, t2);
-    let rb = b.gaussian_radius(u.neg(), wb);
+    let ra = a.gaussian_radius(u);
+    let rb = b.gaussian_radius(u.neg());
     let point = wa.add(wb).mul_s(0.5);
     for (e, &passes) in iterations.iter().enumerate().take(n) {
         out.push(if apart.0[e] {
