@@ -1583,7 +1583,7 @@ impl Simulation {
         for i in 0..n {
             let (m, x, w) = (mass[i], pos[i], omega[i]);
             let v2 = vel[i].norm2();
-            let l = if iso[i] { w * inertia[i].x } else { angmom[i] };
+            let l = crate::particles::momentum_of(iso[i], w, inertia[i], angmom[i]);
             s.kinetic_energy += 0.5 * m * v2;
             s.rotational_energy += 0.5 * w.dot(l);
             s.potential_energy -= m * self.gravity.dot(x);
@@ -1986,7 +1986,7 @@ impl Simulation {
                 for k in 0..pos.len() {
                     let (x, v, w, m) = (pos[k], vel[k], omega[k], mass[k]);
                     finite &= x.is_finite() & v.is_finite() & w.is_finite();
-                    let l = if iso[k] { w * inertia[k].x } else { angmom[k] };
+                    let l = crate::particles::momentum_of(iso[k], w, inertia[k], angmom[k]);
                     e += 0.5 * m * v.norm2() + 0.5 * w.dot(l) + m * (-g.dot(x) - floor);
                 }
                 let bad = (!finite).then(|| {

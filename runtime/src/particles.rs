@@ -62,11 +62,23 @@ impl Particles {
     /// isotropic body, the integrated momentum of any other.
     #[inline]
     pub fn angular_momentum(&self, i: usize) -> Vec3 {
-        if self.isotropic[i] {
-            self.omega[i] * self.inertia[i].x
-        } else {
-            self.angmom[i]
-        }
+        momentum_of(
+            self.isotropic[i],
+            self.omega[i],
+            self.inertia[i],
+            self.angmom[i],
+        )
+    }
+}
+
+/// [`Particles::angular_momentum`] from a body's fields (`isotropic`, ω, principal moments,
+/// the kept momentum `l`), for loops that walk the arrays as slices.
+#[inline(always)]
+pub fn momentum_of(isotropic: bool, omega: Vec3, inertia: Vec3, l: Vec3) -> Vec3 {
+    if isotropic {
+        omega * inertia.x
+    } else {
+        l
     }
 }
 
